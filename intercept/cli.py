@@ -1,0 +1,134 @@
+"""Command line: ``intercept solve``, ``intercept scenarios``.
+
+Bad input exits with code 2 and one line on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .exceptions import InterceptError
+
+__all__ = ["main"]
+
+DEFAULT_SCENARIO = "front-center"
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line on stderr, exit 2
+        self.exit(2, f"intercept: error: {message}\n")
+
+
+def _load_scenario(spec: str):
+    from .models.scenario import Scenario, preset_names
+
+    if spec in preset_names():
+        return Scenario.preset(spec)
+    if spec.endswith(".json") or Path(spec).exists():
+        return Scenario.from_file(spec)
+    return Scenario.preset(spec)  # raises UnknownName listing the presets
+
+
+def _fmt(v, unit="", digits=4):
+    if v is None:
+        return "-"
+    return f"{v:.{digits}f}{unit}"
+
+
+def _cmd_solve(args) -> int:
+    from .planner import assess, plan
+
+    scenario = _load_scenario(args.scenario)
+    changes = {}
+    if args.timing is not None:
+        changes["timing"] = args.timing
+    if args.swivel is not None:
+        changes["swivel"] = args.swivel
+    if changes:
+        scenario = scenario.replace(**changes)
+    if args.at is not None:
+        a = assess(scenario, args.at, tol=args.tol)
+        if args.json:
+            print(json.dumps(a.to_dict(), indent=2))
+            return 0
+        print(f"scenario {scenario.name}: robot sent to s = {a.s:.4f} m")
+        print(f"  mode            {a.mode.value}")
+        print(f"  robot arrival   {_fmt(a.robot_arrival, ' s')}")
+        print(f"  object arrival  {_fmt(a.object_arrival, ' s')}")
+        if a.mode.value == "waiting":
+            print(f"  waits           {_fmt(a.wait, ' s')}")
+        elif a.mode.value == "tracking":
+            print(f"  late by         {_fmt(a.lateness, ' s')} (object {a.tracking_distance:.4f} m further on)")
+        return 0
+    sol = plan(scenario, method=args.method, tol=args.tol)
+    if args.json:
+        d = sol.to_dict()
+        d["scenario"] = scenario.name
+        if not args.iterates:
+            d["details"].pop("iterates", None)
+        print(json.dumps(d, indent=2))
+        return 0
+    print(f"scenario {scenario.name} ({scenario.robot.name}, belt {scenario.conveyor.speed:g} m/s, "
+          f"swivel {scenario.swivel}, timing {scenario.timing}), method {sol.method}")
+    print(f"  status          {sol.status.value}")
+    if sol.found:
+        print(f"  mode            {sol.mode.value}")
+        print(f"  catch at s      {sol.s:.5f} m  (tool at {', '.join(f'{x:.4f}' for x in sol.position)} m)")
+        print(f"  catch time      {sol.catch_time:.5f} s  (robot {sol.robot_arrival:.5f} s, object {sol.object_arrival:.5f} s)")
+        print(f"  swivel          {sol.swivel}")
+        print(f"  joint target    [{', '.join(f'{x:.4f}' for x in sol.q)}] rad")
+    else:
+        print(f"  reason          {sol.message}")
+    if sol.window is not None:
+        print(f"  searched window [{sol.window[0]:.4f}, {sol.window[1]:.4f}] m")
+    print(f"  evaluations     {sol.evaluations} of t_r, {sol.iterations} iterations, {1e3 * sol.solve_time_s:.1f} ms")
+    return 0
+
+
+def _cmd_scenarios(args) -> int:
+    from .models.scenario import SCENARIOS_DIR, preset_names
+
+    for name in preset_names():
+        desc = json.loads((SCENARIOS_DIR / f"{name}.json").read_text()).get("description", "")
+        print(f"{name:18s} {desc}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .planner import METHODS
+
+    p = _Parser(prog="intercept", description="Minimum-time interception of an object on a conveyor belt by a robot arm.")
+    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+    s = sub.add_parser("solve", help="plan the earliest catch of a scenario")
+    s.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"preset name or JSON file (default {DEFAULT_SCENARIO})")
+    s.add_argument("--method", default="improved", choices=METHODS)
+    s.add_argument("--timing", choices=("trapezoid", "ruckig"), default=None, help="override the scenario's timing law")
+    s.add_argument("--swivel", choices=("any", "cw", "ccw"), default=None, help="override the base turning rule")
+    s.add_argument("--tol", type=float, default=1e-4, help="tolerance on |t_o - t_r| in s (default 1e-4)")
+    s.add_argument("--at", type=float, default=None, metavar="S", help="instead of planning, assess a robot sent to belt point S [m]")
+    s.add_argument("--json", action="store_true", help="print the result as JSON")
+    s.add_argument("--iterates", action="store_true", help="with --json, include the search iterates")
+    s.set_defaults(func=_cmd_solve)
+    sc = sub.add_parser("scenarios", help="list the shipped scenarios")
+    sc.set_defaults(func=_cmd_scenarios)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return args.func(args)
+    except InterceptError as exc:
+        print(f"intercept: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

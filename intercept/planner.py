@@ -1,0 +1,175 @@
+"""``plan()``: the earliest catch of a scenario, and ``assess()``: the mode at a chosen point."""
+
+from __future__ import annotations
+
+import math
+import time
+
+from intercept.exceptions import InvalidInput, UnknownName
+from intercept.models.scenario import Scenario
+from intercept.search import first_crossing
+
+from .solution import Mode, PointAssessment, PointMode, Solution, Status
+
+__all__ = ["plan", "assess", "search_window", "METHODS"]
+
+SEARCH_METHODS = ("improved", "bisection")
+METHODS = SEARCH_METHODS
+
+
+def _check_tol(tol) -> float:
+    try:
+        t = float(tol)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(f"tol must be a number in s, got {tol!r}") from exc
+    if not (t > 0 and math.isfinite(t)):
+        raise InvalidInput(f"tol = {tol!r} s must be a positive finite number")
+    return t
+
+
+def search_window(scenario: Scenario) -> tuple[tuple[float, float] | None, str]:
+    """The belt interval [m] worth searching, and a reason if it is empty.
+
+    The tracking window cut to where the object has not yet passed at ``t_now`` and to the part
+    of the belt the IK continuation reached from the start configuration.
+    """
+    conv = scenario.conveyor
+    lo, hi = conv.s_min, conv.s_max
+    s_obj = scenario.object_position(scenario.t_now)
+    if s_obj >= hi:
+        return None, f"the object (at s = {s_obj:.4g} m at t_now) has already left the tracking window [{lo:.4g}, {hi:.4g}] m"
+    lo = max(lo, s_obj)
+    table = scenario.ik.table_interval
+    if table is None:
+        return None, "the belt is unreachable from the start configuration's IK branch"
+    t_lo, t_hi = table
+    lo, hi = max(lo, t_lo), min(hi, t_hi)
+    if not lo < hi:
+        return None, f"the arm cannot reach the part of the window the object has still to cross (reachable: [{t_lo:.4g}, {t_hi:.4g}] m)"
+    return (lo, hi), ""
+
+
+def _solution_at(scenario: Scenario, s: float, mode: Mode, *, method, evaluations, iterations, t0, window, message, details) -> Solution:
+    arr = scenario.robot_arrival(s)
+    t_o = scenario.object_arrival_time(s)
+    q = arr.q.copy()
+    q.setflags(write=False)
+    pos = scenario.robot.tool_position(q)
+    pos.setflags(write=False)
+    return Solution(
+        status=Status.INTERCEPT,
+        mode=mode,
+        s=float(s),
+        catch_time=max(arr.time, t_o),
+        position=pos,
+        q=q,
+        robot_arrival=arr.time,
+        object_arrival=t_o,
+        swivel=arr.swivel,
+        evaluations=evaluations,
+        method=method,
+        solve_time_s=time.perf_counter() - t0,
+        window=window,
+        iterations=iterations,
+        message=message,
+        details=details,
+    )
+
+
+def _no_solution(method, t0, window, message, evaluations=0, iterations=0, details=None) -> Solution:
+    return Solution(
+        status=Status.NO_SOLUTION, mode=None, s=None, catch_time=None, position=None, q=None,
+        robot_arrival=None, object_arrival=None, swivel=None, evaluations=evaluations, method=method,
+        solve_time_s=time.perf_counter() - t0, window=window, iterations=iterations, message=message,
+        details=details or {},
+    )
+
+
+def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solution:
+    window, why = search_window(scenario)
+    if window is None:
+        return _no_solution(method, t0, None, why)
+    c1, c2 = scenario.object_line
+    res = first_crossing(scenario.robot_arrival_time, c1, c2, window[0], window[1], tol=tol, method=method)
+    iterations = res.search.iterations if res.search is not None else 0
+    details = {
+        "kind": res.kind,
+        "search_status": res.status.value,
+        "split": res.split,
+        "bracket": res.bracket,
+        "bracket_evaluations": res.bracket_evaluations,
+        "search_evaluations": res.evaluations - res.bracket_evaluations,
+        "iterates": [list(p) for p in res.iterates],
+        "tol": tol,
+    }
+    if res.kind == "waiting":
+        return _solution_at(
+            scenario, window[0], Mode.WAITING, method=method, evaluations=res.evaluations, iterations=0, t0=t0,
+            window=window, details=details,
+            message="the robot reaches the start of the searched window before the object and waits there",
+        )
+    if res.kind == "crossing" and res.found:
+        return _solution_at(
+            scenario, res.root, Mode.OPTIMAL, method=method, evaluations=res.evaluations, iterations=iterations,
+            t0=t0, window=window, details=details,
+            message="robot and object arrive together at the first intersection of t_r and t_o",
+        )
+    if res.kind == "none":
+        msg = "t_r > t_o over the whole searched window: the robot cannot catch the object"
+    else:
+        msg = f"the search did not converge ({res.status.value}); no catch is claimed"
+    return _no_solution(method, t0, window, msg, res.evaluations, iterations, details)
+
+
+def plan(scenario: Scenario, method: str = "improved", tol: float = 1e-4) -> Solution:
+    """Earliest catch of the scenario's object.
+
+    Args:
+        scenario: the problem.
+        method: "improved" (paper Algorithm 4.2) or "bisection" (Algorithm 4.1).
+        tol: tolerance on |t_o - t_r| at the catch, in [s].
+
+    Returns:
+        A :class:`Solution`; ``status`` is NO_SOLUTION when there is no admissible catch.
+
+    Raises:
+        UnknownName: unknown method.
+        InvalidInput: bad tolerance.
+    """
+    t0 = time.perf_counter()
+    if not isinstance(scenario, Scenario):
+        raise InvalidInput(f"plan() needs a Scenario, got {type(scenario).__name__}")
+    if method not in METHODS:
+        raise UnknownName("method", str(method), METHODS)
+    tol = _check_tol(tol)
+    return _plan_search(scenario, method, tol, t0)
+
+
+def assess(scenario: Scenario, s: float, tol: float = 1e-4) -> PointAssessment:
+    """Mode of a robot sent to belt coordinate ``s`` [m]: waiting (and how long), on time, or
+    tracking (late, by how much and how far the object has moved on).
+
+    Raises:
+        InvalidInput: ``s`` not finite, or bad ``tol``.
+    """
+    tol = _check_tol(tol)
+    try:
+        s = float(s)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(f"belt coordinate s must be a number in m, got {s!r}") from exc
+    if not math.isfinite(s):
+        raise InvalidInput(f"belt coordinate s = {s!r} must be finite")
+    arr = scenario.robot_arrival(s)
+    t_o = scenario.object_arrival_time(s)
+    if not arr.reachable:
+        return PointAssessment(s, PointMode.UNREACHABLE, math.inf, t_o, 0.0, math.inf, math.inf, None, "none")
+    diff = t_o - arr.time
+    if abs(diff) <= tol:
+        mode, wait, late = PointMode.ON_TIME, 0.0, 0.0
+    elif diff > 0:
+        mode, wait, late = PointMode.WAITING, diff, 0.0
+    else:
+        mode, wait, late = PointMode.TRACKING, 0.0, -diff
+    q = arr.q.copy()
+    q.setflags(write=False)
+    return PointAssessment(s, mode, arr.time, t_o, wait, late, late * scenario.conveyor.speed, q, arr.swivel)

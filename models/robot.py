@@ -1,0 +1,195 @@
+"""Robot arms: a Pinocchio model from a URDF, a tool frame and joint limits.
+
+A :class:`Robot` owns its own ``pinocchio.Data``. It knows nothing about conveyors; grasp poses and
+inverse kinematics live in :mod:`intercept.models.ik`.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from intercept.exceptions import (
+    ConfigurationOutOfLimits,
+    InvalidInput,
+    InvalidScenario,
+    UnknownName,
+)
+
+__all__ = ["Robot", "ROBOTS_DIR", "shipped_robots"]
+
+ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
+
+
+def shipped_robots() -> tuple[str, ...]:
+    """Names of the robots shipped with the library (``Robot.preset(name)``)."""
+    return tuple(sorted(p.stem for p in ROBOTS_DIR.glob("*.json")))
+
+
+def _limit_vector(values, n: int, what: str, *, allow_inf: bool = False) -> np.ndarray:
+    try:
+        arr = np.array(values, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(f"{what} must be a list of {n} numbers, got {values!r}") from exc
+    if arr.size == 1:
+        arr = np.full(n, float(arr[0]))
+    if arr.size != n:
+        raise InvalidInput(f"{what} must have {n} entries (one per joint), got {arr.size}")
+    for i, v in enumerate(arr):
+        if np.isnan(v) or v <= 0 or (np.isinf(v) and not allow_inf):
+            raise InvalidInput(f"{what}[{i}] = {v!r} must be a positive finite number")
+    return arr
+
+
+class Robot:
+    """A serial arm with revolute joints, its tool frame and its joint limits.
+
+    Attributes:
+        name: robot name.
+        model: the ``pinocchio.Model``.
+        tool_frame: name of the tool frame in the model (its z axis is the approach axis).
+        q_lower, q_upper: joint position limits in [rad].
+        v_max: joint velocity limits in [rad/s].
+        a_max: joint acceleration limits in [rad/s^2].
+        j_max: joint jerk limits in [rad/s^3], or None (infinite jerk).
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        tool_frame: str,
+        *,
+        a_max: Sequence[float] | float,
+        v_max: Sequence[float] | float | None = None,
+        j_max: Sequence[float] | float | None = None,
+        q_lower: Sequence[float] | None = None,
+        q_upper: Sequence[float] | None = None,
+        name: str | None = None,
+        home: Sequence[float] | None = None,
+    ):
+        if model.nq != model.nv:
+            raise InvalidScenario(
+                f"robot model {model.name!r} has nq={model.nq} != nv={model.nv}: only revolute and "
+                "prismatic joints with limits are supported (no continuous or floating joints)"
+            )
+        if model.nq < 1:
+            raise InvalidScenario(f"robot model {model.name!r} has no joints")
+        if not model.existFrame(tool_frame):
+            known = [f.name for f in model.frames]
+            raise UnknownName("frame", tool_frame, known)
+        self.model = model
+        self.data = model.createData()
+        self.name = name or model.name
+        self.tool_frame = tool_frame
+        self.tool_frame_id = model.getFrameId(tool_frame)
+        n = model.nq
+        self.joint_names = tuple(model.names[1:])
+        lo = model.lowerPositionLimit if q_lower is None else np.asarray(q_lower, dtype=float)
+        hi = model.upperPositionLimit if q_upper is None else np.asarray(q_upper, dtype=float)
+        self.q_lower = np.array(lo, dtype=float).reshape(-1)
+        self.q_upper = np.array(hi, dtype=float).reshape(-1)
+        if self.q_lower.size != n or self.q_upper.size != n:
+            raise InvalidInput(f"joint position limits must have {n} entries")
+        for i in range(n):
+            if not (np.isfinite(self.q_lower[i]) and np.isfinite(self.q_upper[i]) and self.q_lower[i] < self.q_upper[i]):
+                raise InvalidInput(
+                    f"joint {self.joint_names[i]!r} has position limits [{self.q_lower[i]}, {self.q_upper[i]}]: "
+                    "need finite lower < upper (set them in the URDF <limit> tag)"
+                )
+        self.v_max = _limit_vector(model.velocityLimit if v_max is None else v_max, n, "velocity limits")
+        self.a_max = _limit_vector(a_max, n, "acceleration limits")
+        self.j_max = None if j_max is None else _limit_vector(j_max, n, "jerk limits", allow_inf=True)
+        self.home = None if home is None else self.check_configuration(home, what="home")
+        self._base_axis_z = self._base_axis_vertical_component()
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_urdf(cls, path: str | Path, tool_frame: str, *, a_max, v_max=None, j_max=None, name=None, home=None) -> "Robot":
+        """Load a robot from a URDF file (only its kinematic tree and limits are used)."""
+        path = Path(path)
+        if not path.is_file():
+            raise InvalidInput(f"URDF file {str(path)!r} does not exist")
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+        except Exception as exc:  # pinocchio raises plain RuntimeError/ValueError
+            raise InvalidScenario(f"cannot parse URDF {str(path)!r}: {exc}") from exc
+        return cls(model, tool_frame, a_max=a_max, v_max=v_max, j_max=j_max, name=name or path.stem, home=home)
+
+    @classmethod
+    def preset(cls, name: str) -> "Robot":
+        """A shipped robot by name (see :func:`shipped_robots`)."""
+        desc_path = ROBOTS_DIR / f"{name}.json"
+        if not isinstance(name, str) or not desc_path.is_file():
+            raise UnknownName("robot", str(name), shipped_robots())
+        desc = json.loads(desc_path.read_text())
+        return cls.from_urdf(
+            ROBOTS_DIR / desc["urdf"],
+            desc["tool_frame"],
+            a_max=desc["acceleration_limits"],
+            j_max=desc.get("jerk_limits"),
+            name=desc["name"],
+            home=desc.get("home"),
+        )
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def nq(self) -> int:
+        """Number of joints."""
+        return self.model.nq
+
+    @property
+    def base_axis_sign(self) -> float:
+        """+1 if the base joint turns about the world +z axis, -1 about -z (for cw/ccw)."""
+        return 1.0 if self._base_axis_z > 0 else -1.0
+
+    def _base_axis_vertical_component(self) -> float:
+        q = pin.neutral(self.model)
+        pin.computeJointJacobians(self.model, self.data, q)
+        J = pin.getJointJacobian(self.model, self.data, 1, pin.ReferenceFrame.WORLD)
+        return float(J[5, 0])
+
+    @property
+    def base_is_vertical(self) -> bool:
+        """True if the base (first) joint turns about a vertical axis, so cw/ccw are defined."""
+        return abs(self._base_axis_z) > 0.99
+
+    # ------------------------------------------------------------------ kinematics
+    def check_configuration(self, q, *, what: str = "q") -> np.ndarray:
+        """Return ``q`` as a float array after checking its length, finiteness and limits.
+
+        Raises:
+            InvalidInput: wrong length or non-finite entry.
+            ConfigurationOutOfLimits: an entry outside the joint limits (names the joint).
+        """
+        try:
+            arr = np.array(q, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInput(f"{what} must be a list of {self.nq} joint angles, got {q!r}") from exc
+        if arr.size != self.nq:
+            raise InvalidInput(f"{what} has {arr.size} entries, robot {self.name!r} has {self.nq} joints")
+        for i, v in enumerate(arr):
+            if not np.isfinite(v):
+                raise InvalidInput(f"{what}[{i}] ({self.joint_names[i]}) = {v!r} is not finite")
+            if v < self.q_lower[i] - 1e-12 or v > self.q_upper[i] + 1e-12:
+                raise ConfigurationOutOfLimits(self.joint_names[i], float(v), float(self.q_lower[i]), float(self.q_upper[i]))
+        return arr
+
+    def within_limits(self, q: np.ndarray, margin: float = 0.0) -> bool:
+        """True if every joint of ``q`` [rad] lies within its limits (shrunk by ``margin``)."""
+        return bool(np.all(q >= self.q_lower + margin) and np.all(q <= self.q_upper - margin))
+
+    def fk(self, q) -> pin.SE3:
+        """Tool frame placement in the base frame at configuration ``q`` [rad] (a copy)."""
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        return pin.SE3(self.data.oMf[self.tool_frame_id])
+
+    def tool_position(self, q) -> np.ndarray:
+        """Tool frame origin in [m] in the base frame."""
+        return self.fk(q).translation.copy()
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, {self.nq} joints, tool_frame={self.tool_frame!r})"

@@ -1,0 +1,483 @@
+"""Robot arrival-time laws: how long the arm needs to move from one joint configuration to another.
+
+Shin et al. (CIRA 2007) model the robot's arrival time with a trapezoidal velocity profile per
+joint, the joints synchronised so that the slowest one decides. This module provides that law in
+closed form (:class:`TrapezoidTiming`) and the same question answered by Ruckig
+(:class:`RuckigTiming`), which adds a jerk limit and a non-zero start velocity.
+
+Both laws answer two questions for a motion from ``q_from`` to ``q_to``:
+
+* :meth:`TimingLaw.joint_durations`: each joint's own minimum time in [s], the joint moving alone;
+* :meth:`TimingLaw.duration`: the synchronised minimum time in [s], all joints starting together
+  and arriving together at rest.
+
+The closed-form building blocks :func:`trapezoid_time` and its inverse :func:`trapezoid_reach`
+(plus :func:`trapezoid_reach_casadi` for the CasADi NLP) are public too.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from typing import Any
+
+import numpy as np
+
+from intercept.exceptions import InterceptError, InvalidInput, UnknownName
+
+__all__ = [
+    "TIMING_LAWS",
+    "TimingLaw",
+    "TrapezoidTiming",
+    "RuckigTiming",
+    "make_timing",
+    "trapezoid_time",
+    "trapezoid_reach",
+    "trapezoid_reach_casadi",
+]
+
+#: Names accepted by :func:`make_timing`.
+TIMING_LAWS = ("trapezoid", "ruckig")
+
+
+# --------------------------------------------------------------------------------------------
+# Validation helpers
+# --------------------------------------------------------------------------------------------
+
+
+def _first_bad(mask: np.ndarray) -> tuple[int, ...]:
+    """Index (as a tuple) of the first True entry of ``mask``."""
+    return tuple(int(i) for i in np.argwhere(mask)[0])
+
+
+def _fmt_index(name: str, index: tuple[int, ...]) -> str:
+    return f"{name}[{', '.join(map(str, index))}]" if index else name
+
+
+def _positive_finite(name: str, value: Any) -> np.ndarray:
+    """``value`` as a float array, every entry > 0 and finite, else :class:`InvalidInput`."""
+    arr = np.asarray(value, dtype=float)
+    bad = ~(np.isfinite(arr) & (arr > 0.0))
+    if bad.any():
+        idx = _first_bad(bad) if arr.ndim else ()
+        raise InvalidInput(
+            f"{_fmt_index(name, idx)} = {float(arr[idx])!r} must be positive and finite"
+        )
+    return arr
+
+
+def _finite(name: str, value: Any) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        idx = _first_bad(bad) if arr.ndim else ()
+        raise InvalidInput(f"{_fmt_index(name, idx)} = {float(arr[idx])!r} must be finite")
+    return arr
+
+
+def _as_float_or_array(x: np.ndarray) -> "np.ndarray | float":
+    return float(x) if np.ndim(x) == 0 else x
+
+
+# --------------------------------------------------------------------------------------------
+# Closed-form trapezoid
+# --------------------------------------------------------------------------------------------
+
+
+def _trapezoid_time(distance: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Unchecked :func:`trapezoid_time` on float arrays (the hot-loop version)."""
+    d = np.abs(distance)
+    triangular = d < v * v / a
+    # np.where evaluates both branches; both are finite for finite, positive limits.
+    return np.where(triangular, 2.0 * np.sqrt(d / a), d / v + v / a)
+
+
+def trapezoid_time(distance: Any, v_max: Any, a_max: Any) -> "np.ndarray | float":
+    """Minimum rest-to-rest time of one joint under a velocity and an acceleration limit.
+
+    The profile is triangular when ``|distance| < v_max**2 / a_max`` (the velocity limit is never
+    reached), with ``T = 2 * sqrt(|distance| / a_max)``, and trapezoidal otherwise, with
+    ``T = |distance| / v_max + v_max / a_max``. The two branches meet at
+    ``|distance| = v_max**2 / a_max`` (``T = 2 v_max / a_max``), so ``T`` is continuous.
+
+    Args:
+        distance: signed joint displacement in [rad]; only its magnitude matters.
+        v_max: velocity limit in [rad/s], > 0 and finite.
+        a_max: acceleration limit in [rad/s^2], > 0 and finite.
+
+    The three arguments broadcast with numpy rules (e.g. distances of shape ``(m, n)`` against
+    limits of shape ``(n,)`` for ``n`` joints).
+
+    Returns:
+        The minimum time in [s]: a float if every argument is a scalar, else an array of the
+        broadcast shape.
+
+    Raises:
+        InvalidInput: a distance is not finite, or a limit is not positive and finite.
+    """
+    d = _finite("distance", distance)
+    v = _positive_finite("v_max", v_max)
+    a = _positive_finite("a_max", a_max)
+    return _as_float_or_array(_trapezoid_time(d, v, a))
+
+
+def trapezoid_reach(T: Any, v_max: Any, a_max: Any) -> "np.ndarray | float":
+    """The largest distance a rest-to-rest trapezoidal profile covers in time ``T``.
+
+    This inverts :func:`trapezoid_time`: ``a_max T^2 / 4`` for ``T <= 2 v_max / a_max``
+    (triangular), else ``v_max T - v_max^2 / a_max``. It is continuously differentiable in ``T``
+    (both branches have value ``v_max^2 / a_max`` and slope ``v_max`` at the switch), which is what
+    a gradient-based NLP needs.
+
+    Args:
+        T: available time in [s], >= 0 and finite.
+        v_max: velocity limit in [rad/s], > 0 and finite.
+        a_max: acceleration limit in [rad/s^2], > 0 and finite.
+
+    Arguments broadcast with numpy rules.
+
+    Returns:
+        The reachable distance in [rad] (>= 0): a float if every argument is a scalar, else an
+        array of the broadcast shape.
+
+    Raises:
+        InvalidInput: ``T`` is negative or not finite, or a limit is not positive and finite.
+    """
+    t = _finite("T", T)
+    if (t < 0.0).any():
+        idx = _first_bad(t < 0.0) if t.ndim else ()
+        raise InvalidInput(f"{_fmt_index('T', idx)} = {float(t[idx])!r} s must be >= 0")
+    v = _positive_finite("v_max", v_max)
+    a = _positive_finite("a_max", a_max)
+    return _as_float_or_array(np.where(t * a <= 2.0 * v, 0.25 * a * t * t, v * t - v * v / a))
+
+
+def trapezoid_reach_casadi(T: Any, v_max: Any, a_max: Any) -> Any:
+    """:func:`trapezoid_reach` as a CasADi expression, for use inside an NLP.
+
+    Args:
+        T: available time in [s]: a CasADi ``SX``/``MX``/``DM`` (scalar or column) or a number.
+        v_max: velocity limit in [rad/s]: numbers (scalar or length ``n``) or a CasADi expression.
+        a_max: acceleration limit in [rad/s^2], like ``v_max``.
+
+    Returns:
+        A CasADi expression for the reachable distance in [rad], element-wise (a scalar ``T``
+        against ``n`` limits gives an ``(n, 1)`` column). Built with ``casadi.if_else``; the
+        expression is C1 in ``T``. Numeric limits are validated; symbolic ones cannot be, and
+        ``T >= 0`` is the NLP's job to impose.
+
+    Raises:
+        InvalidInput: a numeric limit is not positive and finite.
+    """
+    import casadi  # heavy optional import: only when an NLP is being built
+
+    def _limit(name: str, value: Any) -> Any:
+        if isinstance(value, (casadi.SX, casadi.MX)):
+            return value
+        arr = _positive_finite(name, value)
+        return float(arr) if arr.ndim == 0 else casadi.DM(arr.reshape(-1, 1))
+
+    v = _limit("v_max", v_max)
+    a = _limit("a_max", a_max)
+    return casadi.if_else(T * a <= 2 * v, a * T**2 / 4, v * T - v**2 / a)
+
+
+# --------------------------------------------------------------------------------------------
+# Timing laws
+# --------------------------------------------------------------------------------------------
+
+
+class TimingLaw(ABC):
+    """How long a robot arm takes to move between two joint configurations.
+
+    Attributes:
+        name: the law's name, one of :data:`TIMING_LAWS`.
+        v_max: joint velocity limits in [rad/s], shape ``(n,)``, read-only.
+        a_max: joint acceleration limits in [rad/s^2], shape ``(n,)``, read-only.
+        j_max: joint jerk limits in [rad/s^3], shape ``(n,)``, read-only; ``inf`` where the jerk
+            is unlimited (it is all ``inf`` when the law was built with ``j_max=None``).
+    """
+
+    name: str = ""
+
+    def __init__(self, v_max: Any, a_max: Any, j_max: Any = None):
+        """Validate and store the limits.
+
+        Args:
+            v_max: joint velocity limits in [rad/s], each > 0 and finite.
+            a_max: joint acceleration limits in [rad/s^2], each > 0 and finite, same length.
+            j_max: joint jerk limits in [rad/s^3], each > 0 (``inf`` allowed), same length, or a
+                scalar applied to every joint, or None for unlimited jerk.
+
+        Raises:
+            InvalidInput: a limit is not positive (and finite for ``v_max``/``a_max``), or the
+                lengths differ, or there are no joints.
+        """
+        v = np.array(v_max, dtype=float, ndmin=1)
+        a = np.array(a_max, dtype=float, ndmin=1)
+        if v.ndim != 1 or v.size == 0:
+            raise InvalidInput(f"v_max must be a non-empty 1-D sequence, got shape {v.shape}")
+        if a.shape != v.shape:
+            raise InvalidInput(
+                f"a_max has shape {a.shape} but v_max has shape {v.shape}; give one per joint"
+            )
+        _positive_finite("v_max", v)
+        _positive_finite("a_max", a)
+        if j_max is None:
+            j = np.full(v.shape, np.inf)
+        else:
+            j = np.array(j_max, dtype=float)
+            if j.ndim == 0:
+                j = np.full(v.shape, float(j))
+            if j.shape != v.shape:
+                raise InvalidInput(
+                    f"j_max has shape {j.shape} but v_max has shape {v.shape}; give one per joint,"
+                    " a scalar, or None"
+                )
+            bad = ~(j > 0.0)  # catches NaN too; +inf is allowed
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise InvalidInput(
+                    f"j_max[{i}] = {float(j[i])!r} must be positive (inf allowed) or None"
+                )
+        for arr in (v, a, j):
+            arr.setflags(write=False)
+        self.v_max: np.ndarray = v
+        self.a_max: np.ndarray = a
+        self.j_max: np.ndarray = j
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints ``n``."""
+        return int(self.v_max.size)
+
+    @property
+    def jerk_limited(self) -> bool:
+        """True if some joint has a finite jerk limit."""
+        return bool(np.isfinite(self.j_max).any())
+
+    def _check_q(self, name: str, q: Any) -> np.ndarray:
+        """``q`` as a float array of shape ``(n,)`` with finite entries, else InvalidInput."""
+        arr = np.asarray(q, dtype=float)
+        if arr.shape != self.v_max.shape:
+            raise InvalidInput(
+                f"{name} has shape {arr.shape}, expected ({self.n_joints},) for this "
+                f"{self.n_joints}-joint timing law"
+            )
+        if not math.isfinite(float(arr.sum())):  # fast path; the sum is NaN/inf if any entry is
+            bad = ~np.isfinite(arr)
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise InvalidInput(f"{name}[{i}] = {float(arr[i])!r} must be finite")
+        return arr
+
+    @abstractmethod
+    def joint_durations(self, q_from: Any, q_to: Any, v_from: Any = None) -> np.ndarray:
+        """Each joint's own minimum time from ``q_from`` to ``q_to``, moving alone.
+
+        Args:
+            q_from: start configuration in [rad], shape ``(n,)``.
+            q_to: goal configuration in [rad], shape ``(n,)``, reached at rest.
+            v_from: start joint velocities in [rad/s], shape ``(n,)``; None means at rest.
+
+        Returns:
+            Per-joint minimum durations in [s], shape ``(n,)``.
+        """
+
+    @abstractmethod
+    def duration(self, q_from: Any, q_to: Any, v_from: Any = None) -> float:
+        """Synchronised minimum time in [s]: all joints start together and arrive together at rest.
+
+        Arguments as for :meth:`joint_durations`.
+        """
+
+    def __repr__(self) -> str:
+        return (
+            f"{type(self).__name__}(v_max={self.v_max.tolist()}, a_max={self.a_max.tolist()}, "
+            f"j_max={None if not self.jerk_limited else self.j_max.tolist()})"
+        )
+
+
+class TrapezoidTiming(TimingLaw):
+    """Shin et al.'s law: a closed-form trapezoidal velocity profile per joint, rest to rest.
+
+    The synchronised duration is the slowest joint's time (the other joints are slowed down to
+    arrive with it). Jerk is unlimited and the arm starts at rest; for anything else use
+    :class:`RuckigTiming`.
+    """
+
+    name = "trapezoid"
+
+    def __init__(self, v_max: Any, a_max: Any, j_max: Any = None):
+        """Args as for :class:`TimingLaw`; ``j_max`` must be None or all ``inf``.
+
+        Raises:
+            InvalidInput: bad limits, or a finite jerk limit (this law cannot honour it).
+        """
+        super().__init__(v_max, a_max, j_max)
+        # Per-joint constants as Python floats for the scalar loop in duration().
+        self._consts = [
+            (v * v / a, 1.0 / a, 1.0 / v, v / a)
+            for v, a in zip(self.v_max.tolist(), self.a_max.tolist())
+        ]
+        if self.jerk_limited:
+            i = int(np.argmax(np.isfinite(self.j_max)))
+            raise InvalidInput(
+                f"j_max[{i}] = {float(self.j_max[i])!r} is finite but the trapezoid law has "
+                "unlimited jerk; pass j_max=None or use make_timing('ruckig', ...)"
+            )
+
+    def _check_rest(self, v_from: Any) -> None:
+        if v_from is None:
+            return
+        v = self._check_q("v_from", v_from)
+        if v.any():
+            i = int(np.argmax(v != 0.0))
+            raise InvalidInput(
+                f"v_from[{i}] = {float(v[i])!r} rad/s: the trapezoid law starts at rest; "
+                "use make_timing('ruckig', ...) for a moving start"
+            )
+
+    def joint_durations(self, q_from: Any, q_to: Any, v_from: Any = None) -> np.ndarray:
+        """Per-joint closed-form trapezoid times in [s]; see :meth:`TimingLaw.joint_durations`.
+
+        Raises:
+            InvalidInput: bad shapes or non-finite entries, or a non-zero ``v_from``.
+        """
+        q0 = self._check_q("q_from", q_from)
+        q1 = self._check_q("q_to", q_to)
+        self._check_rest(v_from)
+        return _trapezoid_time(q1 - q0, self.v_max, self.a_max)
+
+    def duration(self, q_from: Any, q_to: Any, v_from: Any = None) -> float:
+        """The slowest joint's trapezoid time in [s]; see :meth:`TimingLaw.duration`.
+
+        Raises:
+            InvalidInput: bad shapes or non-finite entries, or a non-zero ``v_from``.
+        """
+        q0 = self._check_q("q_from", q_from)
+        q1 = self._check_q("q_to", q_to)
+        self._check_rest(v_from)
+        # Same formula as _trapezoid_time; a Python loop beats numpy's per-call overhead at n ~ 6.
+        worst = 0.0
+        for d, (switch, inv_a, inv_v, v_over_a) in zip(np.abs(q1 - q0).tolist(), self._consts):
+            t = 2.0 * math.sqrt(d * inv_a) if d < switch else d * inv_v + v_over_a
+            if t > worst:
+                worst = t
+        return worst
+
+
+class RuckigTiming(TimingLaw):
+    """Time-optimal, synchronised Ruckig motion from ``(q_from, v_from, 0)`` to ``(q_to, 0, 0)``.
+
+    With ``j_max=None`` (or ``inf``) Ruckig computes acceleration-limited (second-order) profiles,
+    which rest to rest are exactly the trapezoids of :class:`TrapezoidTiming`. With a finite jerk
+    limit the profiles are seven-segment S-curves and take longer.
+
+    A start velocity above ``v_max`` is accepted: Ruckig first brakes into the limits.
+
+    The Ruckig calculator, input and trajectory are built once and reused, so an instance is not
+    thread-safe; build one per thread.
+    """
+
+    name = "ruckig"
+
+    def __init__(self, v_max: Any, a_max: Any, j_max: Any = None):
+        """Args as for :class:`TimingLaw`.
+
+        Raises:
+            InvalidInput: bad limits.
+        """
+        import ruckig
+
+        super().__init__(v_max, a_max, j_max)
+        self._ruckig = ruckig
+        n = self.n_joints
+        self._otg = ruckig.Ruckig(n)  # no delta_time: offline calculation only
+        self._inp = ruckig.InputParameter(n)
+        self._traj = ruckig.Trajectory(n)
+        self._zeros = [0.0] * n
+        inp = self._inp
+        inp.max_velocity = self.v_max.tolist()
+        inp.max_acceleration = self.a_max.tolist()
+        inp.max_jerk = self.j_max.tolist()  # inf: acceleration-limited profiles
+        inp.current_acceleration = self._zeros
+        inp.target_velocity = self._zeros
+        inp.target_acceleration = self._zeros
+
+    def _calculate(self, q_from: Any, q_to: Any, v_from: Any, trajectory: Any) -> Any:
+        q0 = self._check_q("q_from", q_from)
+        q1 = self._check_q("q_to", q_to)
+        v0 = self._zeros if v_from is None else self._check_q("v_from", v_from).tolist()
+        inp = self._inp
+        inp.current_position = q0.tolist()
+        inp.current_velocity = v0
+        inp.target_position = q1.tolist()
+        try:
+            result = self._otg.calculate(inp, trajectory)
+        except self._ruckig.RuckigError as exc:
+            raise InterceptError(
+                f"ruckig failed ({str(exc).strip()}) for q_from={q0.tolist()}, "
+                f"q_to={q1.tolist()}, v_from={v0}"
+            ) from exc
+        if result not in (self._ruckig.Result.Working, self._ruckig.Result.Finished):
+            raise InterceptError(
+                f"ruckig returned {result} for q_from={q0.tolist()}, q_to={q1.tolist()}, "
+                f"v_from={v0}"
+            )
+        return trajectory
+
+    def trajectory(self, q_from: Any, q_to: Any, v_from: Any = None) -> Any:
+        """The synchronised time-optimal trajectory itself, as a fresh ``ruckig.Trajectory``.
+
+        Sample it with ``trajectory.at_time(t)`` (position [rad], velocity [rad/s], acceleration
+        [rad/s^2] lists); ``trajectory.duration`` is :meth:`duration`'s answer.
+
+        Raises:
+            InvalidInput: bad shapes or non-finite entries.
+            InterceptError: Ruckig could not calculate the trajectory (its Result is named).
+        """
+        return self._calculate(q_from, q_to, v_from, self._ruckig.Trajectory(self.n_joints))
+
+    def joint_durations(self, q_from: Any, q_to: Any, v_from: Any = None) -> np.ndarray:
+        """Each joint's own Ruckig minimum time in [s] (``Trajectory.independent_min_durations``).
+
+        Raises:
+            InvalidInput: bad shapes or non-finite entries.
+            InterceptError: Ruckig could not calculate the trajectory (its Result is named).
+        """
+        traj = self._calculate(q_from, q_to, v_from, self._traj)
+        return np.array(traj.independent_min_durations, dtype=float)
+
+    def duration(self, q_from: Any, q_to: Any, v_from: Any = None) -> float:
+        """Ruckig's time-synchronised minimum duration in [s]; see :meth:`TimingLaw.duration`.
+
+        Raises:
+            InvalidInput: bad shapes or non-finite entries.
+            InterceptError: Ruckig could not calculate the trajectory (its Result is named).
+        """
+        return float(self._calculate(q_from, q_to, v_from, self._traj).duration)
+
+
+_LAWS: dict[str, type[TimingLaw]] = {"trapezoid": TrapezoidTiming, "ruckig": RuckigTiming}
+
+
+def make_timing(name: str, v_max: Any, a_max: Any, j_max: Any = None) -> TimingLaw:
+    """Build the timing law called ``name`` (one of :data:`TIMING_LAWS`).
+
+    Args:
+        name: "trapezoid" or "ruckig".
+        v_max: joint velocity limits in [rad/s].
+        a_max: joint acceleration limits in [rad/s^2].
+        j_max: joint jerk limits in [rad/s^3], or None for unlimited jerk (required for
+            "trapezoid").
+
+    Raises:
+        UnknownName: ``name`` is not a known timing law.
+        InvalidInput: bad limits.
+    """
+    try:
+        cls = _LAWS[name]
+    except (KeyError, TypeError):
+        raise UnknownName("timing law", name, TIMING_LAWS) from None
+    return cls(v_max, a_max, j_max)
