@@ -41,7 +41,7 @@ def _limit_vector(values, n: int, what: str, *, allow_inf: bool = False) -> np.n
         raise InvalidInput(f"{what} must have {n} entries (one per joint), got {arr.size}")
     for i, v in enumerate(arr):
         if np.isnan(v) or v <= 0 or (np.isinf(v) and not allow_inf):
-            raise InvalidInput(f"{what}[{i}] = {v!r} must be a positive finite number")
+            raise InvalidInput(f"{what}[{i}] = {float(v)!r} must be a positive finite number")
     return arr
 
 

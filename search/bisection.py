@@ -33,7 +33,7 @@ Refine = Callable[["Evaluator", float, float, float, float, float],
 
 def check_real(name: str, value: object, *, finite: bool = True) -> float:
     """``float(value)``, or :class:`InvalidInput` naming ``name`` if it is not a real number."""
-    if isinstance(value, bool):
+    if isinstance(value, (bool, str, bytes)):
         raise InvalidInput(f"{name} must be a real number, got {value!r}")
     try:
         out = float(value)  # type: ignore[arg-type]

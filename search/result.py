@@ -81,7 +81,8 @@ class CrossingResult:
             start, root = lo); ``"crossing"`` when a bracket with a sign change was found and
             searched; ``"none"`` when no probe was admissible (``t_r > t_o`` everywhere under
             the model).
-        root: the catch position in [m], or ``None`` for ``"none"``.
+        root: the catch position in [m], or ``None`` for ``"none"``. For a crossing whose
+            search did not converge, the admissible end of the final bracket (see ``found``).
         t_r_root: robot arrival time ``t_r(root)`` in [s], or ``None``.
         residual: ``g(root) = t_o(root) - t_r(root)`` in [s] (>= 0 means the robot waits),
             or ``None``.
@@ -113,5 +114,11 @@ class CrossingResult:
 
     @property
     def found(self) -> bool:
-        """True when a catch point was returned (``kind`` is not ``"none"``)."""
-        return self.root is not None
+        """True for ``"waiting"`` and for a ``"crossing"`` whose search converged.
+
+        A crossing search that stopped on ``MAX_ITERATIONS`` or ``BRACKET_COLLAPSED`` still
+        reports the admissible end of its bracket as ``root`` (a safe, waiting catch point),
+        but ``found`` is False because ``|g| < tol`` was not reached.
+        """
+        return self.kind == "waiting" or (
+            self.kind == "crossing" and self.status is SearchStatus.CONVERGED)

@@ -301,7 +301,7 @@ def test_first_crossing_at_reach_boundary() -> None:
     t_r = lambda x: math.inf if x < 0.4 else 0.5
     for method in METHODS:
         r = first_crossing(t_r, 2.0, 0.0, 0.0, 1.0, method=method)
-        assert r.kind == "crossing" and r.found
+        assert r.kind == "crossing" and not r.found  # |g| < tol cannot be reached at a jump
         assert r.status is SearchStatus.BRACKET_COLLAPSED
         assert 0.4 <= r.root < 0.4 + 1e-11 and r.residual > 0.0 and r.t_r_root == 0.5
 
@@ -314,3 +314,153 @@ def test_result_types_are_frozen() -> None:
     with pytest.raises(AttributeError):
         r.search.root = 0.0  # type: ignore[misc, union-attr]
     assert SearchStatus.CONVERGED == "converged"
+
+
+# ----------------------------------------------------------------------------- errors
+
+
+def _nan_beyond(x0: float) -> Callable[[float], float]:
+    return lambda x: math.nan if x >= x0 else 1.0 + 0.5 * x
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_nan_from_t_r_names_x_first_crossing(method: str) -> None:
+    with pytest.raises(ValueError, match=r"t_r\(1\.0\) returned nan"):
+        first_crossing(_nan_beyond(0.9), 2.0, 0.2, 0.0, 1.0, method=method)
+
+
+@pytest.mark.parametrize("search", SEARCHES.values())
+def test_nan_from_t_r_names_x_searches(search) -> None:
+    with pytest.raises(ValueError, match=r"t_r\(0\.5\) returned nan"):
+        search(_nan_beyond(0.5), 2.0, 0.2, 0.0, 1.0, t_r_hi=1.5)
+    with pytest.raises(InvalidInput, match=r"t_r\(0\.0\) returned -inf"):
+        search(lambda x: -math.inf, 2.0, 0.2, 0.0, 1.0)
+
+
+def test_exceptions_from_t_r_propagate() -> None:
+    def broken(x: float) -> float:
+        raise ZeroDivisionError("inverse kinematics failed")
+
+    with pytest.raises(ZeroDivisionError):
+        first_crossing(broken, 2.0, 0.2, 0.0, 1.0)
+
+
+_T = lambda x: 1.0 + 0.5 * x  # noqa: E731
+
+BAD_SEARCH_ARGS = [
+    (dict(lo=1.0, hi=1.0), "lo < hi"),
+    (dict(lo=1.0, hi=0.0), "lo < hi"),
+    (dict(lo=math.nan), "lo must be finite"),
+    (dict(hi=math.nan), "hi must be finite"),
+    (dict(hi=math.inf), "hi must be finite"),
+    (dict(lo="0"), "lo must be a real number"),
+    (dict(tol=0.0), "tol must be > 0"),
+    (dict(tol=-1e-3), "tol must be > 0"),
+    (dict(tol=math.nan), "tol must be finite"),
+    (dict(c1=math.nan), "c1 must be finite"),
+    (dict(c2=math.inf), "c2 must be finite"),
+    (dict(max_iter=0), "max_iter must be a positive integer"),
+    (dict(max_iter=2.5), "max_iter must be a positive integer"),
+    (dict(t_r=1.0), "t_r must be a callable"),
+]
+
+
+@pytest.mark.parametrize("search", SEARCHES.values())
+@pytest.mark.parametrize("bad, message", BAD_SEARCH_ARGS + [
+    (dict(xtol=-1.0), "xtol must be >= 0"),
+    (dict(t_r_lo=math.nan), "t_r_lo must be finite"),
+    (dict(t_r_hi=-math.inf), "t_r_hi must be finite or \\+inf"),
+])
+def test_bad_search_arguments(search, bad: dict, message: str) -> None:
+    args = dict(t_r=_T, c1=2.0, c2=0.2, lo=0.0, hi=1.0)
+    args.update(bad)
+    kwargs = {k: args.pop(k) for k in list(args) if k not in ("t_r", "c1", "c2", "lo", "hi")}
+    counted = Counted(args["t_r"]) if callable(args["t_r"]) else args["t_r"]
+    with pytest.raises(InvalidInput, match=message):
+        search(counted, args["c1"], args["c2"], args["lo"], args["hi"], **kwargs)
+    assert not callable(counted) or counted.n == 0  # validated before any evaluation
+
+
+@pytest.mark.parametrize("bad, message", BAD_SEARCH_ARGS + [
+    (dict(c1=0.0), "c1 must be > 0"),
+    (dict(c1=-2.0), "c1 must be > 0"),
+    (dict(split_xtol=0.0), "split_xtol must be > 0"),
+    (dict(method="newton"), "unknown method 'newton'; known: improved, bisection"),
+    (dict(method=None), "unknown method"),
+])
+def test_bad_first_crossing_arguments(bad: dict, message: str) -> None:
+    args = dict(t_r=_T, c1=2.0, c2=0.2, lo=0.0, hi=1.0)
+    args.update(bad)
+    kwargs = {k: args.pop(k) for k in list(args) if k not in ("t_r", "c1", "c2", "lo", "hi")}
+    with pytest.raises(InvalidInput, match=message):
+        first_crossing(args["t_r"], args["c1"], args["c2"], args["lo"], args["hi"], **kwargs)
+
+
+def test_unknown_method_is_unknown_name() -> None:
+    with pytest.raises(UnknownName) as info:
+        first_crossing(_T, 2.0, 0.2, 0.0, 1.0, method="Improved")
+    assert info.value.known == ("improved", "bisection")
+
+
+def test_search_imports_nothing_but_numpy_stdlib_and_exceptions() -> None:
+    import ast
+    import pathlib
+    import sys
+
+    import intercept.search as pkg
+
+    allowed = set(sys.stdlib_module_names) | {"numpy", "intercept"}
+    for path in pathlib.Path(pkg.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                names = [node.module or ""]
+                if names[0].startswith("intercept"):
+                    assert names[0] == "intercept.exceptions", (path.name, names)
+            else:
+                continue
+            for name in names:
+                assert name.split(".")[0] in allowed, (path.name, name)
+    assert set(pkg.__all__) >= {"SearchStatus", "SearchResult", "CrossingResult", "bisection",
+                                "improved_bisection", "first_crossing"}
+
+
+# ----------------------------------------------------------------------------- property test
+
+
+def _valley(t0: float, m: float, k_left: float, p_left: float, k_right: float, p_right: float):
+    """Quasi-convex t_r [s]: any power law left of m, concave (p_right <= 1) right of it."""
+    def t_r(x: float) -> float:
+        if x < m:
+            return t0 + k_left * (m - x) ** p_left
+        return t0 + k_right * (x - m) ** p_right
+    return t_r
+
+
+@settings(max_examples=150, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@given(
+    width=st.floats(0.3, 2.0),
+    m_frac=st.floats(-0.3, 1.3),           # clipped to [0, 1]: monotone cases included
+    t0=st.floats(0.1, 2.0),
+    k_left=st.floats(0.1, 3.0), p_left=st.floats(0.5, 2.0),
+    k_right=st.floats(0.1, 3.0), p_right=st.floats(0.3, 1.0),
+    c1=st.floats(0.5, 4.0), c2=st.floats(-3.0, 1.5),
+    method=st.sampled_from(METHODS),
+)
+def test_random_quasi_convex_instances(width, m_frac, t0, k_left, p_left, k_right, p_right,
+                                       c1, c2, method) -> None:
+    m = width * min(max(m_frac, 0.0), 1.0)
+    case = Case(_valley(t0, m, k_left, p_left, k_right, p_right), c1=c1, c2=c2, lo=0.0,
+                hi=width)
+    xs = np.linspace(0.0, width, N_GRID)
+    g_max = max(case.g(float(x)) for x in xs)
+    # Away from the resolution limit: an admissible window too thin to be seen by the probes
+    # (t_o barely touching the valley of t_r) is a documented limitation.
+    assume(abs(g_max) > 0.01)
+    counted = Counted(case.t_r)
+    result = first_crossing(counted, c1, c2, 0.0, width, tol=TOL, method=method)
+    check_earliest(case, result)
+    assert result.evaluations == counted.n == len(set(counted.xs))
+    assert result.evaluations <= 40

@@ -58,9 +58,9 @@ def main() -> None:
         preset("front-begin", "tool above the window's start: t_r increasing (paper Fig. 4a/5a)", begin, 0.5, -0.8, 0.0, 1.0),
         preset("front-center", "tool above the window's centre: t_r parabolic, left branch (Fig. 4b/5b)", center, 0.8, -0.6),
         preset("front-end", "tool above the window's end: t_r decreasing (Fig. 4c/5c)", end, 0.5, -0.6),
-        preset("rear-center", "tool behind the robot: two swivel curves, the earlier catch wins (Fig. 4d/5d)", rear, 1.0, -1.2),
-        preset("rear-center-cw", "rear start, base forced to turn clockwise (one curve of Fig. 5d)", rear, 1.0, -1.2, swivel="cw"),
-        preset("rear-center-ccw", "rear start, base forced to turn counter-clockwise (the other curve of Fig. 5d)", rear, 1.0, -1.2, swivel="ccw"),
+        preset("rear-center", "tool behind the robot: two swivel curves, the earlier catch wins (Fig. 4d/5d)", rear, 0.8, -1.2),
+        preset("rear-center-cw", "rear start, base forced to turn clockwise (one curve of Fig. 5d)", rear, 0.8, -1.2, swivel="cw"),
+        preset("rear-center-ccw", "rear start, base forced to turn counter-clockwise (the other curve of Fig. 5d)", rear, 0.8, -1.2, swivel="ccw"),
         preset("too-fast", "rear start, belt at 1.5 m/s: t_r > t_o everywhere, no solution (Fig. 5e)", rear, 1.5, -0.4),
     ]
     OUT.mkdir(exist_ok=True)

@@ -23,19 +23,19 @@ def _link(name: str) -> str:
 
 
 def _joint(name, parent, child, xyz, rpy, axis, lower, upper, velocity) -> str:
-    f = lambda v: " ".join(f"{x:.10g}" for x in v)  # noqa: E731
+    f = lambda v: " ".join(f"{x:.17g}" for x in v)  # noqa: E731
     return (
         f'  <joint name="{name}" type="revolute">\n'
         f'    <parent link="{parent}"/><child link="{child}"/>\n'
         f'    <origin xyz="{f(xyz)}" rpy="{f(rpy)}"/>\n'
         f'    <axis xyz="{f(axis)}"/>\n'
-        f'    <limit lower="{lower:.10g}" upper="{upper:.10g}" velocity="{velocity:.10g}" effort="0"/>\n'
+        f'    <limit lower="{lower:.17g}" upper="{upper:.17g}" velocity="{velocity:.17g}" effort="0"/>\n'
         "  </joint>\n"
     )
 
 
 def _fixed(name, parent, child, xyz, rpy) -> str:
-    f = lambda v: " ".join(f"{x:.10g}" for x in v)  # noqa: E731
+    f = lambda v: " ".join(f"{x:.17g}" for x in v)  # noqa: E731
     return (
         f'  <joint name="{name}" type="fixed">\n'
         f'    <parent link="{parent}"/><child link="{child}"/>\n'

@@ -29,40 +29,40 @@
     <parent link="base_link"/><child link="shoulder_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-6.283185307" upper="6.283185307" velocity="3.141592654" effort="0"/>
+    <limit lower="-6.2831853071795862" upper="6.2831853071795862" velocity="3.1415926535897931" effort="0"/>
   </joint>
   <joint name="shoulder_lift_joint" type="revolute">
     <parent link="shoulder_link"/><child link="upper_arm_link"/>
-    <origin xyz="0 0 0.089159" rpy="1.570796327 0 0"/>
+    <origin xyz="0 0 0.089159000000000002" rpy="1.5707963267948966 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-6.283185307" upper="6.283185307" velocity="3.141592654" effort="0"/>
+    <limit lower="-6.2831853071795862" upper="6.2831853071795862" velocity="3.1415926535897931" effort="0"/>
   </joint>
   <joint name="elbow_joint" type="revolute">
     <parent link="upper_arm_link"/><child link="forearm_link"/>
-    <origin xyz="-0.425 0 0" rpy="0 0 0"/>
+    <origin xyz="-0.42499999999999999 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-6.283185307" upper="6.283185307" velocity="3.141592654" effort="0"/>
+    <limit lower="-6.2831853071795862" upper="6.2831853071795862" velocity="3.1415926535897931" effort="0"/>
   </joint>
   <joint name="wrist_1_joint" type="revolute">
     <parent link="forearm_link"/><child link="wrist_1_link"/>
-    <origin xyz="-0.39225 0 0" rpy="0 0 0"/>
+    <origin xyz="-0.39224999999999999 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-6.283185307" upper="6.283185307" velocity="3.141592654" effort="0"/>
+    <limit lower="-6.2831853071795862" upper="6.2831853071795862" velocity="3.1415926535897931" effort="0"/>
   </joint>
   <joint name="wrist_2_joint" type="revolute">
     <parent link="wrist_1_link"/><child link="wrist_2_link"/>
-    <origin xyz="0 0 0.10915" rpy="1.570796327 0 0"/>
+    <origin xyz="0 0 0.10915" rpy="1.5707963267948966 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-6.283185307" upper="6.283185307" velocity="3.141592654" effort="0"/>
+    <limit lower="-6.2831853071795862" upper="6.2831853071795862" velocity="3.1415926535897931" effort="0"/>
   </joint>
   <joint name="wrist_3_joint" type="revolute">
     <parent link="wrist_2_link"/><child link="wrist_3_link"/>
-    <origin xyz="0 0 0.09465" rpy="-1.570796327 0 0"/>
+    <origin xyz="0 0 0.094649999999999998" rpy="-1.5707963267948966 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-6.283185307" upper="6.283185307" velocity="3.141592654" effort="0"/>
+    <limit lower="-6.2831853071795862" upper="6.2831853071795862" velocity="3.1415926535897931" effort="0"/>
   </joint>
   <joint name="wrist_3_link-tool0" type="fixed">
     <parent link="wrist_3_link"/><child link="tool0"/>
-    <origin xyz="0 0 0.0823" rpy="0 0 0"/>
+    <origin xyz="0 0 0.082299999999999998" rpy="0 0 0"/>
   </joint>
 </robot>
