@@ -114,6 +114,17 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
             t0=t0, window=window, details=details,
             message="robot and object arrive together at the first intersection of t_r and t_o",
         )
+    if res.kind == "crossing" and res.root is not None:
+        # No |t_o - t_r| < tol point: t_r jumps across t_o (e.g. at the edge of reach). The
+        # root is the admissible end of a collapsed bracket: the earliest point where the
+        # robot can be, early, and wait.
+        s = res.root
+        if scenario.robot_arrival_time(s) <= scenario.object_arrival_time(s):
+            return _solution_at(
+                scenario, s, Mode.WAITING, method=method, evaluations=res.evaluations, iterations=iterations,
+                t0=t0, window=window, details=details,
+                message=f"t_r jumps across t_o at s = {s:.6g} m ({res.status.value}): the robot arrives early there and waits",
+            )
     if res.kind == "none":
         msg = "t_r > t_o over the whole searched window: the robot cannot catch the object"
     else:
