@@ -1,0 +1,142 @@
+"""The command line: real runs in a subprocess; bad input exits 2 with one line on stderr."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import preset
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "intercept.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=120)
+
+
+def test_solve_default_scenario_json():
+    r = run("solve", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["scenario"] == "front-center" and d["status"] == "intercept" and d["mode"] == "optimal"
+    sc = preset("front-center")
+    assert abs(sc.object_arrival_time(d["s"]) - sc.robot_arrival_time(d["s"])) <= 1e-4
+
+
+def test_solve_text_and_options():
+    r = run("solve", "--scenario", "rear-center", "--method", "bisection", "--timing", "ruckig", "--tol", "1e-3")
+    assert r.returncode == 0, r.stderr
+    assert "status          intercept" in r.stdout and "method bisection" in r.stdout and "timing ruckig" in r.stdout
+    r = run("solve", "--scenario", "too-fast")
+    assert r.returncode == 0 and "no_solution" in r.stdout
+
+
+def test_solve_at_point_reports_tracking_and_waiting():
+    d = json.loads(run("solve", "--at", "-0.3", "--json").stdout)
+    assert d["mode"] == "tracking" and d["lateness"] > 0
+    d = json.loads(run("solve", "--at", "0.3", "--json").stdout)
+    assert d["mode"] == "waiting" and d["wait"] > 0
+
+
+def test_solve_from_example_file():
+    r = run("solve", "--scenario", str(ROOT / "examples" / "irb120-belt.json"), "--json")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["status"] == "intercept"
+
+
+def test_scenarios_lists_every_preset():
+    from intercept import preset_names
+
+    r = run("scenarios")
+    assert r.returncode == 0
+    lines = r.stdout.strip().splitlines()
+    assert [line.split()[0] for line in lines] == list(preset_names())
+
+
+def _bad_file(tmp_path, mutate):
+    d = preset("front-center").to_dict()
+    mutate(d)
+    p = tmp_path / "bad.json"
+    p.write_text(json.dumps(d))
+    return str(p)
+
+
+def _del(path):
+    def f(d):
+        *head, last = path
+        for k in head:
+            d = d[k]
+        del d[last]
+    return f
+
+
+def _set(path, value):
+    def f(d):
+        *head, last = path
+        for k in head:
+            d = d[k]
+        d[last] = value
+    return f
+
+
+BAD_FILES = {
+    "speed zero": (_set(["conveyor", "speed"], 0), "speed = 0.0"),
+    "speed negative": (_set(["conveyor", "speed"], -0.5), "speed = -0.5"),
+    "speed nan": (_set(["conveyor", "speed"], float("nan")), "speed = nan"),
+    "window inverted": (_set(["conveyor", "window"], [0.4, -0.4]), "empty or inverted"),
+    "window empty": (_set(["conveyor", "window"], [0.1, 0.1]), "empty or inverted"),
+    "window malformed": (_set(["conveyor", "window"], [0.1]), "conveyor.window"),
+    "q0 wrong length": (_set(["q0"], [0.0, 0.0]), "q0 has 2 entries"),
+    "q0 out of limits": (_set(["q0"], [0.0, 0.0, 7.0, 0.0, 0.0, 0.0]), "elbow_joint"),
+    "unknown robot": (_set(["robot"], "kuka"), "unknown robot 'kuka'"),
+    "unknown frame": (_set(["robot"], {"urdf": str(ROOT / "models/robots/ur5.urdf"), "tool_frame": "gripper", "acceleration_limits": 5}), "unknown frame 'gripper'"),
+    "missing speed": (_del(["conveyor", "speed"]), "missing key conveyor.speed"),
+    "missing object": (_del(["object"]), "missing key object"),
+    "missing q0": (_del(["q0"]), "missing key q0"),
+    "speed as string": (_set(["conveyor", "speed"], "fast"), "conveyor.speed has the wrong type"),
+    "bad swivel": (_set(["swivel"], "left"), "swivel = 'left'"),
+    "bad timing": (_set(["timing"], "scurve"), "unknown timing law 'scurve'"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_FILES))
+def test_bad_scenario_files_exit_2_with_one_line(tmp_path, case):
+    mutate, message = BAD_FILES[case]
+    r = run("solve", "--scenario", _bad_file(tmp_path, mutate))
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], r.stderr
+    assert "Traceback" not in r.stderr and r.stdout == ""
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["solve", "--scenario", "nope"], "unknown preset 'nope'"),
+        (["solve", "--scenario", "missing.json"], "cannot read scenario file"),
+        (["solve", "--tol", "0"], "tol = 0.0"),
+        (["solve", "--tol", "-1"], "tol = -1.0"),
+        (["solve", "--tol", "nan"], "tol = nan"),
+        (["solve", "--tol", "abc"], "--tol"),
+        (["solve", "--method", "newton"], "--method"),
+        (["solve", "--timing", "fast"], "--timing"),
+        (["solve", "--at", "nan"], "s = nan"),
+        (["frobnicate"], "invalid choice"),
+    ],
+)
+def test_bad_arguments_exit_2_with_one_line(args, message):
+    r = run(*args)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], r.stderr
+
+
+def test_malformed_json_file(tmp_path):
+    p = tmp_path / "broken.json"
+    p.write_text('{"robot": "ur5", ')
+    r = run("solve", "--scenario", str(p))
+    assert r.returncode == 2 and "not valid JSON" in r.stderr and len(r.stderr.strip().splitlines()) == 1
