@@ -122,9 +122,9 @@ class Scenario:
             raise InvalidInput(f"Scenario.replace: unknown field(s) {sorted(unknown)}")
         args.update(changes)
         new = Scenario(**args)
-        same_branch = new.robot is self.robot and new.conveyor == self.conveyor and np.array_equal(new.q0, self.q0)
-        if same_branch and self._ik is not None:
-            new._ik = self._ik  # the IK table depends only on robot, belt and q0
+        same_branch = new.robot is self.robot and new.conveyor is self.conveyor and np.array_equal(new.q0, self.q0)
+        if same_branch:
+            new._ik = self.ik  # the IK table depends only on robot, belt and q0: build once, share
         return new
 
     # ------------------------------------------------------------------ models
