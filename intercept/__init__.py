@@ -10,7 +10,17 @@ Sub-packages: ``intercept.models`` (robots, belt, IK, timing, scenarios), ``inte
 (the paper's 1-D searches), ``intercept.optim`` (CasADi formulations).
 """
 
-from .exceptions import (
+from pathlib import Path as _Path
+
+# In a source checkout the sub-packages live beside this folder (models/, search/, optim/);
+# pyproject.toml maps them into this namespace on install. When Python picks up this folder
+# directly (interpreter started in the repository root), map them the same way.
+_src = _Path(__file__).resolve().parent.parent
+if (_src / "pyproject.toml").is_file() and (_src / "models" / "scenario.py").is_file() and str(_src) not in __path__:
+    __path__.append(str(_src))
+del _Path, _src
+
+from .exceptions import (  # noqa: E402
     ConfigurationOutOfLimits,
     InterceptError,
     InvalidInput,
@@ -19,9 +29,9 @@ from .exceptions import (
     SolverNotFound,
     UnknownName,
 )
-from .models.scenario import Scenario, preset_names
-from .planner import METHODS, assess, plan, search_window
-from .solution import Mode, PointAssessment, PointMode, Solution, Status
+from .models.scenario import Scenario, preset_names  # noqa: E402
+from .planner import METHODS, assess, plan, search_window  # noqa: E402
+from .solution import Mode, PointAssessment, PointMode, Solution, Status  # noqa: E402
 
 __version__ = "0.1.0"
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -15,6 +16,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def run(*args, cwd=None):
+    """Run the CLI as an installed user would, from outside the source tree."""
+    cwd = cwd or tempfile.gettempdir()
     return subprocess.run([sys.executable, "-m", "intercept.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=120)
 
 

@@ -53,3 +53,12 @@ def test_wheel_holds_only_the_intercept_namespace(tmp_path):
     assert tops == {"intercept"}
     for needed in ("intercept/models/robots/ur5.urdf", "intercept/models/scenarios/front-center.json", "intercept/py.typed", "intercept/search/bracket.py"):
         assert needed in names
+
+
+def test_source_checkout_maps_the_subpackages():
+    """Started in the repository root, `import intercept` finds models/ search/ optim/ as sub-packages."""
+    r = subprocess.run([sys.executable, "-c", "import intercept.models, intercept.search, intercept.optim; print(intercept.models.__file__)"],
+                       cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([sys.executable, "-c", "import models"], cwd=ROOT / "tests", capture_output=True, text=True)
+    assert r.returncode != 0
