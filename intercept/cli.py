@@ -88,6 +88,18 @@ def _cmd_solve(args) -> int:
     return 0
 
 
+def _cmd_plot(args) -> int:
+    from .plotting import save_scenario_plot
+
+    scenario = _load_scenario(args.scenario)
+    if args.timing is not None:
+        scenario = scenario.replace(timing=args.timing)
+    sol = save_scenario_plot(scenario, args.output, method=args.method, tol=args.tol)
+    where = f"catch at s = {sol.s:.4f} m, t = {sol.catch_time:.4f} s ({sol.mode.value})" if sol.found else "no solution"
+    print(f"wrote {args.output}: {scenario.name}, {where}")
+    return 0
+
+
 def _cmd_scenarios(args) -> int:
     from .models.scenario import SCENARIOS_DIR, preset_names
 
@@ -112,6 +124,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="print the result as JSON")
     s.add_argument("--iterates", action="store_true", help="with --json, include the search iterates")
     s.set_defaults(func=_cmd_solve)
+    pl = sub.add_parser("plot", help="draw t_r, t_o, the admissible region and the search (paper Fig. 3/5)")
+    pl.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"preset name or JSON file (default {DEFAULT_SCENARIO})")
+    pl.add_argument("--method", default="improved", choices=("improved", "bisection"))
+    pl.add_argument("--timing", choices=("trapezoid", "ruckig"), default=None, help="override the scenario's timing law")
+    pl.add_argument("--tol", type=float, default=1e-4, help="tolerance on |t_o - t_r| in s (default 1e-4)")
+    pl.add_argument("-o", "--output", required=True, metavar="FILE.png", help="image file to write (png, svg, pdf)")
+    pl.set_defaults(func=_cmd_plot)
     sc = sub.add_parser("scenarios", help="list the shipped scenarios")
     sc.set_defaults(func=_cmd_scenarios)
     return p

@@ -15,6 +15,7 @@ __all__ = [
     "ScenarioFileError",
     "ConfigurationOutOfLimits",
     "SolverNotFound",
+    "MissingDependency",
 ]
 
 
@@ -71,3 +72,8 @@ class ConfigurationOutOfLimits(InvalidScenario):
 
 class SolverNotFound(InterceptError):
     """A solver back end was asked for that is not available here."""
+
+
+class MissingDependency(InterceptError, ImportError):
+    """An optional dependency (e.g. matplotlib for plotting) is not installed; the message says
+    which extra to install."""

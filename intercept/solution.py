@@ -52,7 +52,7 @@ def _jsonable(v: Any) -> Any:
     return v
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Solution:
     """The planned catch.
 
@@ -119,7 +119,7 @@ class Solution:
         }
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PointAssessment:
     """What happens if the robot is sent to belt coordinate ``s``.
 

@@ -143,3 +143,12 @@ def test_malformed_json_file(tmp_path):
     p.write_text('{"robot": "ur5", ')
     r = run("solve", "--scenario", str(p))
     assert r.returncode == 2 and "not valid JSON" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_plot_writes_a_png(tmp_path):
+    out = tmp_path / "fig.png"
+    r = run("plot", "--scenario", "rear-center", "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 20_000
+    r = run("plot", "-o", str(tmp_path / "missing" / "fig.png"))
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "does not exist" in r.stderr
