@@ -63,7 +63,8 @@ def _cmd_solve(args) -> int:
         elif a.mode.value == "tracking":
             print(f"  late by         {_fmt(a.lateness, ' s')} (object {a.tracking_distance:.4f} m further on)")
         return 0
-    sol = plan(scenario, method=args.method, tol=args.tol)
+    sol = plan(scenario, method=args.method, tol=args.tol, formulation=args.formulation, solver=args.solver,
+               warm_start=args.warm_start, N=args.N)
     if args.json:
         d = sol.to_dict()
         d["scenario"] = scenario.name
@@ -100,6 +101,50 @@ def _cmd_plot(args) -> int:
     return 0
 
 
+def _compare_rows(scenario, tol):
+    """Every method on one scenario: the searches, each NLP formulation x available back end, auto."""
+    from .optim import FORMULATIONS, available_solvers
+    from .planner import plan
+
+    runs = [("improved", {}), ("bisection", {})]
+    for formulation in FORMULATIONS:
+        for solver in available_solvers():
+            runs.append(("casadi", {"formulation": formulation, "solver": solver}))
+    runs.append(("auto", {}))
+    rows = []
+    for method, kw in runs:
+        sol = plan(scenario.replace(), method=method, tol=tol, **kw)
+        label = method if not kw else f"casadi {kw['formulation']}/{kw['solver']}"
+        if method == "auto":
+            label = f"auto ({sol.details.get('answered_by')})"
+        rows.append({
+            "method": label,
+            "status": sol.status.value,
+            "catch_time": sol.catch_time,
+            "s": sol.s,
+            "evaluations": sol.evaluations,
+            "nlp_iterations": sol.iterations if method == "casadi" or sol.details.get("answered_by") == "casadi" else None,
+            "solve_time_s": sol.solve_time_s,
+            "detail": sol.details.get("nlp_status") or sol.details.get("search_status") or "",
+        })
+    return rows
+
+
+def _cmd_compare(args) -> int:
+    scenario = _load_scenario(args.scenario)
+    rows = _compare_rows(scenario, args.tol)
+    if args.json:
+        print(json.dumps({"scenario": scenario.name, "rows": rows}, indent=2))
+        return 0
+    print(f"scenario {scenario.name}: every method (tol {args.tol:g} s for the searches)")
+    print(f"{'method':30s} {'status':12s} {'catch time [s]':>14s} {'s [m]':>9s} {'t_r evals':>9s} {'NLP iters':>9s} {'time [ms]':>10s}")
+    for r in rows:
+        nit = "-" if r["nlp_iterations"] is None else str(r["nlp_iterations"])
+        print(f"{r['method']:30s} {r['status']:12s} {_fmt(r['catch_time'], '', 5):>14s} {_fmt(r['s'], '', 4):>9s} "
+              f"{r['evaluations']:>9d} {nit:>9s} {1e3 * r['solve_time_s']:>10.1f}")
+    return 0
+
+
 def _cmd_scenarios(args) -> int:
     from .models.scenario import SCENARIOS_DIR, preset_names
 
@@ -110,6 +155,7 @@ def _cmd_scenarios(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .optim import FORMULATIONS, KNOWN_SOLVERS, WARM_STARTS
     from .planner import METHODS
 
     p = _Parser(prog="intercept", description="Minimum-time interception of an object on a conveyor belt by a robot arm.")
@@ -121,6 +167,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--swivel", choices=("any", "cw", "ccw"), default=None, help="override the base turning rule")
     s.add_argument("--tol", type=float, default=1e-4, help="tolerance on |t_o - t_r| in s (default 1e-4)")
     s.add_argument("--at", type=float, default=None, metavar="S", help="instead of planning, assess a robot sent to belt point S [m]")
+    s.add_argument("--formulation", default="endpoint", choices=FORMULATIONS, help="NLP formulation (methods casadi, auto)")
+    s.add_argument("--solver", default="ipopt", choices=KNOWN_SOLVERS, help="NLP back end (methods casadi, auto)")
+    s.add_argument("--warm-start", default="search", choices=WARM_STARTS, help="NLP initial guess: the search's answer or cold from q0")
+    s.add_argument("-N", type=int, default=40, help="intervals of the trajectory formulation (default 40)")
     s.add_argument("--json", action="store_true", help="print the result as JSON")
     s.add_argument("--iterates", action="store_true", help="with --json, include the search iterates")
     s.set_defaults(func=_cmd_solve)
@@ -131,6 +181,11 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--tol", type=float, default=1e-4, help="tolerance on |t_o - t_r| in s (default 1e-4)")
     pl.add_argument("-o", "--output", required=True, metavar="FILE.png", help="image file to write (png, svg, pdf)")
     pl.set_defaults(func=_cmd_plot)
+    c = sub.add_parser("compare", help="run every method on one scenario and print a table")
+    c.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"preset name or JSON file (default {DEFAULT_SCENARIO})")
+    c.add_argument("--tol", type=float, default=1e-4, help="tolerance on |t_o - t_r| in s (default 1e-4)")
+    c.add_argument("--json", action="store_true", help="print the table as JSON")
+    c.set_defaults(func=_cmd_compare)
     sc = sub.add_parser("scenarios", help="list the shipped scenarios")
     sc.set_defaults(func=_cmd_scenarios)
     return p

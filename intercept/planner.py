@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
+
+import numpy as np
 
 from intercept.exceptions import InvalidInput, UnknownName
 from intercept.models.scenario import Scenario
@@ -14,7 +17,7 @@ from .solution import Mode, PointAssessment, PointMode, Solution, Status
 __all__ = ["plan", "assess", "search_window", "METHODS"]
 
 SEARCH_METHODS = ("improved", "bisection")
-METHODS = SEARCH_METHODS
+METHODS = SEARCH_METHODS + ("casadi", "auto")
 
 
 def _check_tol(tol) -> float:
@@ -132,20 +135,102 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
     return _no_solution(method, t0, window, msg, res.evaluations, iterations, details)
 
 
-def plan(scenario: Scenario, method: str = "improved", tol: float = 1e-4) -> Solution:
+def _plan_nlp(scenario: Scenario, tol: float, t0: float, *, formulation, solver, warm_start, N, method="casadi", search=None) -> Solution:
+    from intercept.optim import solve_rendezvous
+
+    window, why = search_window(scenario)
+    res = solve_rendezvous(scenario, formulation=formulation, solver=solver, warm_start=warm_start, N=N)
+    details = {
+        "formulation": res.formulation,
+        "solver": res.solver,
+        "warm_start": res.warm_start,
+        "nlp_status": res.status.value,
+        "return_status": res.return_status,
+        "constraint_violation": res.constraint_violation,
+        "nlp_solve_time_s": res.solve_time_s,
+        "tol": tol,
+    }
+    if res.trajectory is not None:
+        details["trajectory"] = res.trajectory
+    evaluations = search.evaluations if search is not None else 0
+    if not res.success:
+        return _no_solution(method, t0, window, f"NLP ({res.formulation}, {res.solver}): {res.message}",
+                            evaluations, res.iterations, details)
+    s_c = float(res.s)
+    t_o = scenario.object_arrival_time(s_c)
+    arr = scenario.robot_arrival(s_c)
+    t_r = arr.time if arr.reachable else float(res.catch_time)
+    q = np.array(res.q_f, dtype=float)
+    q.setflags(write=False)
+    pos = scenario.robot.tool_position(q)
+    pos.setflags(write=False)
+    waiting = window is not None and abs(s_c - window[0]) < 1e-6 and t_r < t_o - tol
+    return Solution(
+        status=Status.INTERCEPT,
+        mode=Mode.WAITING if waiting else Mode.OPTIMAL,
+        s=s_c,
+        catch_time=float(res.catch_time),
+        position=pos,
+        q=q,
+        robot_arrival=t_r,
+        object_arrival=t_o,
+        swivel=res.swivel,
+        evaluations=evaluations,
+        method=method,
+        solve_time_s=time.perf_counter() - t0,
+        window=window,
+        iterations=res.iterations,
+        message=f"NLP ({res.formulation}, {res.solver}, {res.warm_start} start): {res.message}",
+        details=details,
+    )
+
+
+def _distrust(scenario: Scenario, sol: Solution) -> str:
+    """Why the search's answer cannot be stood behind ("" if it can)."""
+    d = sol.details
+    if sol.window is None:
+        return ""  # nothing to search: the object has passed or the belt is out of reach
+    if d.get("kind") == "crossing" and not sol.found:
+        return f"the search did not converge ({d.get('search_status')})"
+    lo, hi = sol.window
+    inside = [x for x, t in d.get("iterates", ()) if lo < x < hi and not math.isfinite(t)]
+    if inside:
+        return f"IK failed (t_r = inf) at {len(inside)} probe(s) inside the searched window, e.g. s = {inside[0]:.4g} m: t_r is not one quasi-convex curve there"
+    if d.get("kind") == "none":
+        return "no sign change of t_o - t_r was found: the NLP checks that no admissible catch was missed"
+    return ""
+
+
+def plan(
+    scenario: Scenario,
+    method: str = "improved",
+    tol: float = 1e-4,
+    *,
+    formulation: str = "endpoint",
+    solver: str = "ipopt",
+    warm_start: str = "search",
+    N: int = 40,
+) -> Solution:
     """Earliest catch of the scenario's object.
 
     Args:
         scenario: the problem.
-        method: "improved" (paper Algorithm 4.2) or "bisection" (Algorithm 4.1).
-        tol: tolerance on |t_o - t_r| at the catch, in [s].
+        method: "improved" (paper Algorithm 4.2), "bisection" (Algorithm 4.1), "casadi" (the
+            NLP of :func:`intercept.optim.solve_rendezvous`) or "auto" (the improved search, and
+            the NLP as a fallback when the search cannot stand behind its answer: it did not
+            converge, IK failed inside the searched window, or no sign change was found).
+        tol: tolerance on |t_o - t_r| at the catch, in [s] (searches).
+        formulation, solver, warm_start, N: passed to the NLP ("casadi", and "auto"'s fallback).
 
     Returns:
-        A :class:`Solution`; ``status`` is NO_SOLUTION when there is no admissible catch.
+        A :class:`Solution`; ``status`` is NO_SOLUTION when there is no admissible catch. For
+        "auto", ``details["answered_by"]`` is "search" or "casadi" and
+        ``details["fallback_reason"]`` says why the NLP was called ("" if it was not).
 
     Raises:
-        UnknownName: unknown method.
-        InvalidInput: bad tolerance.
+        UnknownName: unknown method, formulation or warm start.
+        SolverNotFound: unknown or unavailable NLP solver.
+        InvalidInput: bad tolerance or N.
     """
     t0 = time.perf_counter()
     if not isinstance(scenario, Scenario):
@@ -153,7 +238,23 @@ def plan(scenario: Scenario, method: str = "improved", tol: float = 1e-4) -> Sol
     if method not in METHODS:
         raise UnknownName("method", str(method), METHODS)
     tol = _check_tol(tol)
-    return _plan_search(scenario, method, tol, t0)
+    nlp = dict(formulation=formulation, solver=solver, warm_start=warm_start, N=N)
+    if method in SEARCH_METHODS:
+        return _plan_search(scenario, method, tol, t0)
+    if method == "casadi":
+        return _plan_nlp(scenario, tol, t0, **nlp)
+    sol = _plan_search(scenario, "improved", tol, t0)
+    reason = _distrust(scenario, sol)
+    if not reason:
+        return replace(sol, method="auto", details={**sol.details, "answered_by": "search", "fallback_reason": ""},
+                       solve_time_s=time.perf_counter() - t0)
+    fb = _plan_nlp(scenario, tol, t0, method="auto", search=sol, **nlp)
+    if fb.found or not sol.found:
+        fb_details = {**fb.details, "answered_by": "casadi", "fallback_reason": reason, "search": sol.to_dict()}
+        return replace(fb, details=fb_details, solve_time_s=time.perf_counter() - t0)
+    details = {**sol.details, "answered_by": "search", "fallback_reason": reason, "nlp": fb.to_dict()}
+    return replace(sol, method="auto", details=details, solve_time_s=time.perf_counter() - t0,
+                   message=sol.message + f"; the NLP fallback found nothing ({fb.message})")
 
 
 def assess(scenario: Scenario, s: float, tol: float = 1e-4) -> PointAssessment:

@@ -9,6 +9,7 @@ Variables ``x = [T, q_f]``: the catch time ``T`` [s] and the joint target ``q_f`
                 -D_j(T - t_now) <= q_f,j - q0_j <= D_j(T - t_now)                   (per joint)
                 s_lo <= s(T) <= s_hi,  T >= t_now         (as bounds on T)
                 q_lower <= q_f <= q_upper, sign * (q_f,0 - q0_0) >= 0   (as bounds on q_f)
+                the search's target rule (RendezvousProblem.target_bounds)  (as bounds on q_f)
 
 ``D_j`` is :func:`~intercept.models.timing.trapezoid_reach`: the largest distance joint ``j`` can
 travel rest to rest in the available time. A joint that can reach ``q_f,j`` in time can also be
@@ -66,11 +67,7 @@ def build_endpoint(problem: RendezvousProblem, T_guess: float, q_guess: np.ndarr
     equality = np.concatenate([np.ones(6, bool), np.zeros(1 + 2 * n, bool)])
 
     T_lo, T_hi = problem.T_bounds
-    q_lo, q_hi = problem.q_lower.copy(), problem.q_upper.copy()
-    if problem.swivel_sign > 0:
-        q_lo[0] = max(q_lo[0], problem.q0[0])
-    elif problem.swivel_sign < 0:
-        q_hi[0] = min(q_hi[0], problem.q0[0])
+    q_lo, q_hi = problem.target_bounds()
     lbx = np.concatenate([[T_lo], q_lo])
     ubx = np.concatenate([[T_hi], q_hi])
     x0 = np.concatenate([[float(T_guess)], np.asarray(q_guess, dtype=float)])

@@ -136,6 +136,24 @@ class RendezvousProblem:
 
         return ca.DM(self.belt_origin + np.array([0.0, 0.0, self.grasp_height])) + s * ca.DM(self.belt_direction)
 
+    def target_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds [rad] on the joint target: the limits, cut to the search's target rule.
+
+        :class:`~intercept.models.arrival.ArrivalModel` sends every non-base joint to the
+        representative (modulo 2*pi) of its IK angle nearest to the start angle, and the base to
+        the nearest one in the allowed direction. As bounds: ``|q_f,j - q0_j| <= pi`` for the
+        non-base joints, and ``0 <= sign (q_f,0 - q0_0) <= 2 pi`` for the base (``|.| <= pi``
+        when the direction is free), so the NLP and the search have the same admissible targets.
+        """
+        q0 = self.q0
+        lo = np.maximum(self.q_lower, q0 - np.pi)
+        hi = np.minimum(self.q_upper, q0 + np.pi)
+        if self.swivel_sign > 0:
+            lo[0], hi[0] = max(self.q_lower[0], q0[0]), min(self.q_upper[0], q0[0] + 2 * np.pi)
+        elif self.swivel_sign < 0:
+            lo[0], hi[0] = max(self.q_lower[0], q0[0] - 2 * np.pi), min(self.q_upper[0], q0[0])
+        return lo, hi
+
     @property
     def T_bounds(self) -> tuple[float, float]:
         """Catch-time bounds [s] from the window (and ``T >= t_now``)."""

@@ -1,0 +1,193 @@
+"""The ``trajectory`` transcription: direct multiple shooting with a free final time.
+
+``N`` intervals of equal length ``h = (T - t_now) / N`` with piecewise-constant joint
+accelerations, integrated exactly (``q+ = q + h qd + h^2 a / 2``, ``qd+ = qd + h a``).
+Variables are ordered stage by stage, ``[X_0, U_0, X_1, U_1, ..., X_N]`` with the state
+``X_k = (q_k [rad], qd_k [rad/s], T_k [s])`` (the catch time carried as a constant state, so the
+problem keeps the optimal-control structure that fatrop exploits) and the control
+``U_k = a_k [rad/s^2]``.
+
+    minimise    T
+    subject to  X_0 = (q0, v0, T),  gap-closing dynamics on every interval
+                |a_k| <= a_max, |qd_k| <= v_max, q_lower <= q_k <= q_upper   (bounds, every node)
+                sign * qd_k,0 >= 0 on every node for swivel "cw"/"ccw"
+                q_N within the search's target rule (RendezvousProblem.target_bounds)
+                tool pose at q_N = grasp pose at s(T), trace(R_grasp^T R(q_N)) >= 1
+                qd_N = 0, or (match_belt_velocity) tool velocity = belt velocity, no rotation
+                s_lo <= s(T) <= s_hi
+
+Velocities are linear within an interval, so the node bounds on ``qd`` (and the swivel sign) hold
+everywhere; positions are quadratic, so the joint limits are imposed at the nodes (the samples).
+The bang-coast-bang trapezoid is representable only when its switching times fall on the grid,
+so the optimum ``T`` is slightly above the endpoint formulation's and approaches it as ``N`` grows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .kinematics import rotation_error, tool_fk
+from .problem import RendezvousProblem, TranscribedNLP
+
+__all__ = ["build_trajectory", "trapezoid_guess"]
+
+
+def trapezoid_guess(q0: np.ndarray, q_f: np.ndarray, duration: float, v_max: np.ndarray, a_max: np.ndarray, N: int):
+    """Synchronised trapezoid-like samples from ``q0`` to ``q_f`` [rad] in ``duration`` [s].
+
+    Each joint uses its own acceleration limit and the cruise velocity that makes it arrive at
+    ``duration`` (a triangle with a larger acceleration if the duration is too short for it).
+
+    Returns:
+        ``(q, qd, a)``: node positions ``(N+1, n)``, node velocities ``(N+1, n)`` and interval
+        accelerations ``(N, n)`` consistent with the velocities.
+    """
+    q0, q_f = np.asarray(q0, float), np.asarray(q_f, float)
+    n = q0.size
+    duration = max(float(duration), 1e-3)
+    t = np.linspace(0.0, duration, N + 1)
+    q = np.empty((N + 1, n))
+    qd = np.empty((N + 1, n))
+    for j in range(n):
+        d = q_f[j] - q0[j]
+        dist, sgn = abs(d), np.sign(d)
+        a = a_max[j]
+        disc = (a * duration) ** 2 - 4.0 * a * dist
+        if disc >= 0.0:
+            v = 0.5 * (a * duration - np.sqrt(disc))
+        else:  # too short for this joint's a_max: triangle with the needed acceleration
+            a = 4.0 * dist / duration**2
+            v = 0.5 * a * duration
+        v = min(v, v_max[j])
+        ta = v / a if a > 0 else 0.0
+        for k, tk in enumerate(t):
+            if tk < ta:
+                pos, vel = 0.5 * a * tk**2, a * tk
+            elif tk <= duration - ta:
+                pos, vel = 0.5 * a * ta**2 + v * (tk - ta), v
+            else:
+                tr = duration - tk
+                pos, vel = dist - 0.5 * a * tr**2, a * tr
+            q[k, j] = q0[j] + sgn * pos
+            qd[k, j] = sgn * vel
+    h = duration / N
+    acc = np.diff(qd, axis=0) / h
+    return q, qd, acc
+
+
+def build_trajectory(
+    problem: RendezvousProblem,
+    T_guess: float,
+    q_guess: np.ndarray,
+    N: int = 40,
+    match_belt_velocity: bool = False,
+) -> TranscribedNLP:
+    """Transcribe ``problem`` into the multiple-shooting NLP.
+
+    Args:
+        problem: the rendezvous problem (one swivel direction).
+        T_guess: initial guess of the catch time [s].
+        q_guess: initial guess of the joint target [rad]; the initial trajectory is a
+            synchronised trapezoid-like profile from ``q0`` to it.
+        N: number of intervals (>= 2; checked by the caller).
+        match_belt_velocity: end with the tool moving with the belt (linear velocity = belt
+            velocity, no angular velocity) instead of at rest.
+    """
+    import casadi as ca
+
+    n = problem.nq
+    fk = tool_fk(problem.scenario.robot)
+    nx, nu = 2 * n + 1, n
+    X = [ca.SX.sym(f"X{k}", nx) for k in range(N + 1)]
+    U = [ca.SX.sym(f"U{k}", nu) for k in range(N)]
+    parts = []
+    for k in range(N):
+        parts += [X[k], U[k]]
+    parts.append(X[N])
+    x = ca.vertcat(*parts)
+
+    g, lbg, ubg, eq = [], [], [], []
+    for k in range(N):
+        q, qd, T = X[k][:n], X[k][n : 2 * n], X[k][2 * n]
+        a = U[k]
+        h = (T - problem.t_now) / N
+        f_next = ca.vertcat(q + h * qd + 0.5 * h**2 * a, qd + h * a, T)
+        g.append(X[k + 1] - f_next)
+        lbg.append(np.zeros(nx))
+        ubg.append(np.zeros(nx))
+        eq.append(np.ones(nx, bool))
+
+    qN, qdN, TN = X[N][:n], X[N][n : 2 * n], X[N][2 * n]
+    p, R = fk(qN)
+    e_pos = p - problem.grasp_position_expr(problem.s_of_time(TN))
+    e_rot, trace = rotation_error(R, ca.DM(problem.R_grasp))
+    g += [e_pos, e_rot, trace]
+    lbg += [np.zeros(6), [1.0]]
+    ubg += [np.zeros(6), [np.inf]]
+    eq += [np.ones(6, bool), [False]]
+    if match_belt_velocity:
+        v_tool = ca.jtimes(p, qN, qdN)
+        w_err = ca.jtimes(e_rot, qN, qdN)
+        g += [v_tool - ca.DM(problem.speed * problem.belt_direction), w_err]
+        lbg.append(np.zeros(6))
+        ubg.append(np.zeros(6))
+        eq.append(np.ones(6, bool))
+
+    # bounds, stage by stage
+    T_lo, T_hi = problem.T_bounds
+    T_lo = max(T_lo, problem.t_now + 1e-3)
+    v_lo, v_hi = -problem.v_max.copy(), problem.v_max.copy()
+    if problem.swivel_sign > 0:
+        v_lo[0] = 0.0
+    elif problem.swivel_sign < 0:
+        v_hi[0] = 0.0
+    x_lo = np.concatenate([problem.q_lower, v_lo, [T_lo]])
+    x_hi = np.concatenate([problem.q_upper, v_hi, [T_hi]])
+    lbx, ubx = [], []
+    for k in range(N + 1):
+        lo, hi = x_lo.copy(), x_hi.copy()
+        if k == 0:
+            lo[: 2 * n] = hi[: 2 * n] = np.concatenate([problem.q0, problem.v0])
+        if k == N:
+            lo[:n], hi[:n] = problem.target_bounds()
+            if not match_belt_velocity:
+                lo[n : 2 * n] = hi[n : 2 * n] = 0.0
+        lbx.append(lo)
+        ubx.append(hi)
+        if k < N:
+            lbx.append(-problem.a_max)
+            ubx.append(problem.a_max.copy())
+    lbx, ubx = np.concatenate(lbx), np.concatenate(ubx)
+
+    # initial guess
+    T_guess = float(np.clip(T_guess, T_lo, T_hi))
+    qg, qdg, ag = trapezoid_guess(problem.q0, q_guess, T_guess - problem.t_now, problem.v_max, problem.a_max, N)
+    qdg[0] = problem.v0
+    x0 = []
+    for k in range(N + 1):
+        x0.append(np.concatenate([qg[k], qdg[k], [T_guess]]))
+        if k < N:
+            x0.append(ag[k])
+    x0 = np.clip(np.concatenate(x0), lbx, ubx)
+
+    stride = nx + nu
+
+    def decode(xv: np.ndarray) -> dict:
+        xv = np.asarray(xv, dtype=float).ravel()
+        states = np.array([xv[k * stride : k * stride + nx] for k in range(N + 1)])
+        controls = np.array([xv[k * stride + nx : (k + 1) * stride] for k in range(N)])
+        T = float(states[-1, 2 * n])
+        traj = {
+            "t": problem.t_now + np.linspace(0.0, T - problem.t_now, N + 1),
+            "q": states[:, :n].copy(),
+            "qdot": states[:, n : 2 * n].copy(),
+            "qddot": controls,
+        }
+        return {"T": T, "q_f": states[-1, :n].copy(), "trajectory": traj}
+
+    return TranscribedNLP(
+        formulation="trajectory", x=x, f=TN, g=ca.vertcat(*g),
+        lbx=lbx, ubx=ubx, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg), x0=x0,
+        decode=decode, equality=np.concatenate(eq),
+        stage_structure={"N": N, "nx": nx, "nu": nu},
+    )
