@@ -88,32 +88,82 @@ def _no_solution(method, t0, window, message, evaluations=0, iterations=0, detai
     )
 
 
+def _reach_boundary(t_r, inside: float, outside: float, log: list, xtol: float = 1e-7) -> float:
+    """Bisection on finiteness of t_r between a reachable and an unreachable point [m].
+
+    Returns the reachable end of the final interval; every t_r call is appended to ``log``.
+    """
+    while abs(outside - inside) > xtol:
+        mid = 0.5 * (inside + outside)
+        t = t_r(mid)
+        log.append((mid, t))
+        if math.isfinite(t):
+            inside = mid
+        else:
+            outside = mid
+    return inside
+
+
+def reachable_pieces(scenario: Scenario, window: tuple[float, float]) -> tuple[list[tuple[float, float]], list]:
+    """Split the searched window where joint limits make the grasp unreachable on the start branch.
+
+    Returns the pieces [m] in belt order and the t_r evaluations spent locating their ends
+    (``(s, t_r)`` pairs; none when the whole window is reachable, the usual case).
+    """
+    lo, hi = window
+    runs = scenario.arrival_model.feasible_runs(lo, hi)
+    log: list = []
+    t_r = scenario.robot_arrival_time
+    pieces = []
+    for first, last, before, after in runs:
+        a = lo if before is None else _reach_boundary(t_r, first, before, log)
+        b = hi if after is None else _reach_boundary(t_r, last, after, log)
+        if a < b:
+            pieces.append((a, b))
+    return pieces, log
+
+
 def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solution:
     window, why = search_window(scenario)
     if window is None:
         return _no_solution(method, t0, None, why)
+    pieces, reach_log = reachable_pieces(scenario, window)
+    if not pieces:
+        return _no_solution(method, t0, window, "the joint limits exclude the whole window on the start configuration's IK branch",
+                            len(reach_log), 0, {"iterates": [list(p) for p in reach_log]})
     c1, c2 = scenario.object_line
-    res = first_crossing(scenario.robot_arrival_time, c1, c2, window[0], window[1], tol=tol, method=method)
+    iterates = [list(p) for p in reach_log]
+    spent = len(reach_log)
+    for a, b in pieces:
+        res = first_crossing(scenario.robot_arrival_time, c1, c2, a, b, tol=tol, method=method)
+        if res.kind != "none":
+            break
+        spent += res.evaluations
+        iterates += [list(p) for p in res.iterates]
     iterations = res.search.iterations if res.search is not None else 0
+    evaluations = spent + res.evaluations
     details = {
         "kind": res.kind,
         "search_status": res.status.value,
         "split": res.split,
         "bracket": res.bracket,
-        "bracket_evaluations": res.bracket_evaluations,
+        "bracket_evaluations": spent + res.bracket_evaluations,
         "search_evaluations": res.evaluations - res.bracket_evaluations,
-        "iterates": [list(p) for p in res.iterates],
+        "iterates": iterates + [list(p) for p in res.iterates],
+        "pieces": pieces,
         "tol": tol,
     }
+    window = (pieces[0][0], pieces[-1][1])
     if res.kind == "waiting":
+        at = "start of the searched window" if a == pieces[0][0] else f"start of the reachable piece [{a:.4g}, {b:.4g}] m"
         return _solution_at(
-            scenario, window[0], Mode.WAITING, method=method, evaluations=res.evaluations, iterations=0, t0=t0,
+            scenario, a, Mode.WAITING, method=method, evaluations=evaluations, iterations=0, t0=t0,
             window=window, details=details,
-            message="the robot reaches the start of the searched window before the object and waits there",
+            message=f"the robot reaches the {at} before the object and waits there",
         )
     if res.kind == "crossing" and res.found:
         return _solution_at(
-            scenario, res.root, Mode.OPTIMAL, method=method, evaluations=res.evaluations, iterations=iterations,
+            scenario, res.root, Mode.OPTIMAL, method=method, evaluations=evaluations, iterations=iterations,
             t0=t0, window=window, details=details,
             message="robot and object arrive together at the first intersection of t_r and t_o",
         )
@@ -124,7 +174,7 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
         s = res.root
         if scenario.robot_arrival_time(s) <= scenario.object_arrival_time(s):
             return _solution_at(
-                scenario, s, Mode.WAITING, method=method, evaluations=res.evaluations, iterations=iterations,
+                scenario, s, Mode.WAITING, method=method, evaluations=evaluations, iterations=iterations,
                 t0=t0, window=window, details=details,
                 message=f"t_r jumps across t_o at s = {s:.6g} m ({res.status.value}): the robot arrives early there and waits",
             )
@@ -132,7 +182,7 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
         msg = "t_r > t_o over the whole searched window: the robot cannot catch the object"
     else:
         msg = f"the search did not converge ({res.status.value}); no catch is claimed"
-    return _no_solution(method, t0, window, msg, res.evaluations, iterations, details)
+    return _no_solution(method, t0, window, msg, evaluations, iterations, details)
 
 
 def _plan_nlp(scenario: Scenario, tol: float, t0: float, *, formulation, solver, warm_start, N, method="casadi", search=None) -> Solution:
@@ -192,8 +242,8 @@ def _distrust(scenario: Scenario, sol: Solution) -> str:
         return ""  # nothing to search: the object has passed or the belt is out of reach
     if d.get("kind") == "crossing" and not sol.found:
         return f"the search did not converge ({d.get('search_status')})"
-    lo, hi = sol.window
-    inside = [x for x, t in d.get("iterates", ()) if lo < x < hi and not math.isfinite(t)]
+    pieces = d.get("pieces") or [sol.window]
+    inside = [x for x, t in d.get("iterates", ()) if not math.isfinite(t) and any(a < x < b for a, b in pieces)]
     if inside:
         return f"IK failed (t_r = inf) at {len(inside)} probe(s) inside the searched window, e.g. s = {inside[0]:.4g} m: t_r is not one quasi-convex curve there"
     if d.get("kind") == "none":
@@ -248,7 +298,8 @@ def plan(
     if not reason:
         return replace(sol, method="auto", details={**sol.details, "answered_by": "search", "fallback_reason": ""},
                        solve_time_s=time.perf_counter() - t0)
-    fb = _plan_nlp(scenario, tol, t0, method="auto", search=sol, **nlp)
+    # The search's answer is in doubt, so it is no warm start: the NLP starts cold.
+    fb = _plan_nlp(scenario, tol, t0, method="auto", search=sol, **{**nlp, "warm_start": "cold"})
     if fb.found or not sol.found:
         fb_details = {**fb.details, "answered_by": "casadi", "fallback_reason": reason, "search": sol.to_dict()}
         return replace(fb, details=fb_details, solve_time_s=time.perf_counter() - t0)

@@ -116,6 +116,35 @@ class ArrivalModel:
             out.append(("cw", t))
         return out
 
+    def feasible_runs(self, lo: float, hi: float) -> list[tuple[float, float, float | None, float | None]]:
+        """Runs of IK table nodes in [lo, hi] [m] whose joint target lies within the limits.
+
+        Joint limits can make the middle of the belt unreachable on the start branch (t_r = inf
+        there), which splits the window into pieces that must be searched one after the other.
+        Each run is ``(first, last, before, after)``: its first and last feasible node [m] and the
+        infeasible nodes just outside it (None at the ends of [lo, hi]). Uses the table only (no
+        IK solve); cached per (lo, hi).
+        """
+        key = ("runs", self.swivel, lo, hi)
+        cache = self.ik.annotations
+        if key in cache:
+            return cache[key]
+        nodes = self.ik.nodes_between(lo, hi)
+        runs: list[list] = []
+        prev_s, prev_ok = None, None
+        for s, q in nodes:
+            ok = bool(self.joint_target(q))
+            if ok and not prev_ok:
+                runs.append([s, s, prev_s, None])
+            elif ok:
+                runs[-1][1] = s
+            elif prev_ok:
+                runs[-1][3] = s
+            prev_s, prev_ok = s, ok
+        out = [tuple(r) for r in runs]
+        cache[key] = out
+        return out
+
     def arrival(self, s: float, swivel: str | None = None) -> RobotArrival:
         """Full arrival record at ``s`` [m] (cached per (s, swivel))."""
         s = float(s)

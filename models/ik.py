@@ -131,6 +131,7 @@ class GraspIK:
         self.tol = float(tol)
         self.max_branch_jump = float(max_branch_jump)
         self.solves = 0  # number of query solves (not counting the table)
+        self.annotations: dict = {}  # per-table caches of derived data (see ArrivalModel.feasible_runs)
         lo, hi = conveyor.s_min - margin, conveyor.s_max + margin
         s_start = min(max(conveyor.coordinate_of(robot.tool_position(self.q0)), lo), hi)
         self._s_anchor = s_start
@@ -215,6 +216,15 @@ class GraspIK:
             return None
         k = min(max(k, self._k_min), self._k_max)
         return self._nodes[k]
+
+    def nodes_between(self, lo: float, hi: float) -> list[tuple[float, np.ndarray]]:
+        """Table nodes ``(s, q)`` with lo <= s <= hi [m], in increasing s."""
+        out = []
+        for k in range(self._k_min, self._k_max + 1):
+            s = self._s_anchor + k * self.step
+            if lo <= s <= hi:
+                out.append((s, self._nodes[k]))
+        return out
 
     # ------------------------------------------------------------------ queries
     def solve(self, s: float) -> IKSolution:

@@ -1,0 +1,133 @@
+"""plan(method="casadi"|"auto"), joint-limit gaps in the window, and the NLP fallback.
+
+Each scenario here is built to break one assumption of the 1-D search; the references are dense
+sampling of t_o - t_r and the NLP.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from intercept import Mode, Scenario, Status, plan
+from intercept.models import ConveyedObject, Robot
+
+from conftest import fresh, preset
+
+GRID = np.linspace(-0.4, 0.4, 8001)
+
+
+def _first_admissible(sc: Scenario) -> float | None:
+    g = np.array([sc.object_arrival_time(x) - sc.robot_arrival_time(x) for x in GRID])
+    ok = (g >= 0) & (GRID >= sc.object_position(sc.t_now))
+    return float(GRID[np.argmax(ok)]) if ok.any() else None
+
+
+def _elbow_gap_scenario(s_detect: float) -> Scenario:
+    """front-end with the elbow limited to [0, 2.2] rad: the grasp is out of reach for |s| < 0.127 m."""
+    base = preset("front-end")
+    r = base.robot
+    lo, hi = r.q_lower.copy(), r.q_upper.copy()
+    lo[2], hi[2] = 0.0, 2.2
+    robot = Robot(r.model, r.tool_frame, a_max=r.a_max, v_max=r.v_max, q_lower=lo, q_upper=hi, name="ur5-elbow")
+    return Scenario(robot, base.conveyor, ConveyedObject(s_detect, 0.0), base.q0, name=f"elbow-gap-{s_detect}")
+
+
+def _narrow_window_scenario(margin: float) -> Scenario:
+    """front-center with a 2 m/s belt whose t_o line clears t_r's valley by only ``margin`` s."""
+    base = preset("front-center")
+    tr = np.array([base.robot_arrival_time(x) for x in GRID])
+    v = 2.0
+    c2 = float(np.min(tr - GRID / v) + margin)
+    d = base.to_dict()
+    d["conveyor"]["speed"] = v
+    d["object"] = {"s_detect": 0.0, "t_detect": c2}
+    d["name"] = f"narrow-{margin}"
+    return Scenario.from_dict(d)
+
+
+@pytest.mark.parametrize("s_detect, mode", [(-0.6, Mode.OPTIMAL), (-0.455, Mode.WAITING)])
+def test_joint_limit_gap_splits_the_window(s_detect, mode):
+    sc = _elbow_gap_scenario(s_detect)
+    expected = _first_admissible(sc)
+    sol = plan(sc)
+    assert sol.found and sol.mode is mode
+    assert len(sol.details["pieces"]) == 2
+    assert sol.s == pytest.approx(expected, abs=2e-4)
+    assert sc.robot.within_limits(sol.q) and 0.0 <= sol.q[2] <= 2.2
+    nlp = plan(sc, method="casadi", warm_start="cold")
+    assert nlp.found and nlp.catch_time == pytest.approx(sol.catch_time, abs=1e-3)
+    auto = plan(sc, method="auto")
+    assert auto.details["answered_by"] == "search" and auto.s == pytest.approx(sol.s)
+
+
+def test_auto_falls_back_to_the_nlp_when_the_search_misses_a_narrow_window():
+    sc = _narrow_window_scenario(0.001)
+    expected = _first_admissible(sc)
+    assert expected is not None  # a 4 mm admissible window exists ...
+    search = plan(sc.replace())
+    assert search.status is Status.NO_SOLUTION  # ... which the bracketing probes miss
+    auto = plan(sc.replace(), method="auto")
+    assert auto.found and auto.details["answered_by"] == "casadi"
+    assert "no sign change" in auto.details["fallback_reason"]
+    assert auto.details["warm_start"] == "cold"
+    assert auto.s == pytest.approx(expected, abs=5e-4)
+    assert sc.object_arrival_time(auto.s) - sc.robot_arrival_time(auto.s) >= -1e-6
+    assert auto.details["search"]["status"] == "no_solution"
+
+
+def test_auto_keeps_the_search_when_it_can_stand_behind_it(preset_name):
+    auto = plan(fresh(preset_name), method="auto")
+    search = plan(fresh(preset_name))
+    assert auto.status == search.status and auto.method == "auto"
+    if search.found:
+        assert auto.details["answered_by"] == "search" and auto.details["fallback_reason"] == ""
+        assert auto.s == search.s
+    else:  # too-fast: the NLP confirms there is no catch
+        assert auto.details["answered_by"] == "casadi" and auto.details["nlp_status"] == "infeasible"
+
+
+@pytest.mark.parametrize("formulation", ["endpoint", "trajectory"])
+def test_plan_casadi_returns_a_solution(formulation):
+    sc = fresh("front-center")
+    ref = plan(sc.replace(), tol=1e-7)
+    sol = plan(sc, method="casadi", formulation=formulation)
+    assert sol.found and sol.method == "casadi" and sol.iterations > 0
+    assert sol.details["formulation"] == formulation and sol.details["solver"] == "ipopt"
+    assert sol.catch_time == pytest.approx(ref.catch_time, rel=1e-2 if formulation == "trajectory" else 1e-5)
+    data = sc.robot.model.createData()
+    pin.framesForwardKinematics(sc.robot.model, data, sol.q)
+    M = data.oMf[sc.robot.model.getFrameId(sc.robot.tool_frame)]
+    np.testing.assert_allclose(M.translation, sc.conveyor.grasp_position(sol.s), atol=1e-6)
+    json.dumps(sol.to_dict())
+    none = plan(fresh("too-fast"), method="casadi")
+    assert none.status is Status.NO_SOLUTION and none.s is None
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "intercept.cli", *args], capture_output=True, text=True,
+                          cwd=tempfile.gettempdir(), timeout=300)
+
+
+def test_cli_solve_casadi_and_compare():
+    r = _cli("solve", "--method", "casadi", "--formulation", "trajectory", "--solver", "ipopt", "-N", "20", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["method"] == "casadi" and d["details"]["formulation"] == "trajectory" and d["status"] == "intercept"
+    r = _cli("compare", "--scenario", "front-end", "--json")
+    assert r.returncode == 0, r.stderr
+    rows = json.loads(r.stdout)["rows"]
+    methods = [row["method"] for row in rows]
+    assert methods[:2] == ["improved", "bisection"] and "casadi endpoint/ipopt" in methods and methods[-1].startswith("auto")
+    times = [row["catch_time"] for row in rows if row["status"] == "intercept"]
+    assert len(times) == len(rows) and max(times) - min(times) < 0.01 * min(times)
+    r = _cli("compare", "--scenario", "front-end")
+    assert r.returncode == 0 and "casadi endpoint/sqp-osqp" in r.stdout
+    r = _cli("solve", "--method", "casadi", "--solver", "snopt")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
