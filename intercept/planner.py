@@ -104,56 +104,69 @@ def _reach_boundary(t_r, inside: float, outside: float, log: list, xtol: float =
     return inside
 
 
-def reachable_pieces(scenario: Scenario, window: tuple[float, float]) -> tuple[list[tuple[float, float]], list]:
+def reachable_pieces(scenario: Scenario, window: tuple[float, float]) -> list[tuple[float, float, float | None]]:
     """Split the searched window where joint limits make the grasp unreachable on the start branch.
 
-    Returns the pieces [m] in belt order and the t_r evaluations spent locating their ends
-    (``(s, t_r)`` pairs; none when the whole window is reachable, the usual case).
+    Returns ``(a, b, gap_before)`` per piece [m] in belt order: the piece spans IK table nodes
+    whose targets are within the limits (or the window's ends), and ``gap_before`` is the last
+    unreachable node before it (None at the window's start). Uses the IK table only: no t_r
+    evaluation. The usual window is one piece ``(lo, hi, None)``.
     """
     lo, hi = window
-    runs = scenario.arrival_model.feasible_runs(lo, hi)
-    log: list = []
-    t_r = scenario.robot_arrival_time
     pieces = []
-    for first, last, before, after in runs:
-        a = lo if before is None else _reach_boundary(t_r, first, before, log)
-        b = hi if after is None else _reach_boundary(t_r, last, after, log)
+    for first, last, before, after in scenario.arrival_model.feasible_runs(lo, hi):
+        a = lo if before is None else first
+        b = hi if after is None else last
         if a < b:
-            pieces.append((a, b))
-    return pieces, log
+            pieces.append((a, b, before))
+    return pieces
 
 
 def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solution:
     window, why = search_window(scenario)
     if window is None:
         return _no_solution(method, t0, None, why)
-    pieces, reach_log = reachable_pieces(scenario, window)
+    pieces = reachable_pieces(scenario, window)
     if not pieces:
-        return _no_solution(method, t0, window, "the joint limits exclude the whole window on the start configuration's IK branch",
-                            len(reach_log), 0, {"iterates": [list(p) for p in reach_log]})
+        return _no_solution(method, t0, window, "the joint limits exclude the whole window on the start configuration's IK branch")
     c1, c2 = scenario.object_line
-    iterates = [list(p) for p in reach_log]
-    spent = len(reach_log)
-    for a, b in pieces:
-        res = first_crossing(scenario.robot_arrival_time, c1, c2, a, b, tol=tol, method=method)
-        if res.kind != "none":
-            break
+    t_r = scenario.robot_arrival_time
+    iterates: list = []
+    spent = 0
+    for a, b, gap_before in pieces:  # in belt order: the first piece with an admissible point has the earliest catch
+        earlier = spent  # evaluations before this piece's
+        res = first_crossing(t_r, c1, c2, a, b, tol=tol, method=method)
         spent += res.evaluations
         iterates += [list(p) for p in res.iterates]
+        if res.kind == "waiting" and gap_before is not None:
+            # Early at the piece's first node: the earliest catch lies between the edge of reach
+            # (located by bisection on finiteness of t_r) and that node.
+            log: list = []
+            edge = _reach_boundary(t_r, a, gap_before, log)
+            spent += len(log)
+            iterates += [list(p) for p in log]
+            if edge < a:
+                earlier = spent
+                res = first_crossing(t_r, c1, c2, edge, a, tol=tol, method=method)
+                spent += res.evaluations
+                iterates += [list(p) for p in res.iterates]
+                a = edge
+        if res.kind != "none":
+            break
     iterations = res.search.iterations if res.search is not None else 0
-    evaluations = spent + res.evaluations
+    evaluations = spent
     details = {
         "kind": res.kind,
         "search_status": res.status.value,
         "split": res.split,
         "bracket": res.bracket,
-        "bracket_evaluations": spent + res.bracket_evaluations,
+        "bracket_evaluations": earlier + res.bracket_evaluations,
         "search_evaluations": res.evaluations - res.bracket_evaluations,
-        "iterates": iterates + [list(p) for p in res.iterates],
-        "pieces": pieces,
+        "iterates": iterates,
+        "pieces": [(p[0], p[1]) for p in pieces],
         "tol": tol,
     }
-    window = (pieces[0][0], pieces[-1][1])
+    window = (min(pieces[0][0], a), pieces[-1][1])
     if res.kind == "waiting":
         at = "start of the searched window" if a == pieces[0][0] else f"start of the reachable piece [{a:.4g}, {b:.4g}] m"
         return _solution_at(
