@@ -160,7 +160,9 @@ class GraspIK:
             t_next = min(1.0, tau + dtau)
             target = M0 * pin.exp6(pin.Motion(t_next * xi))
             q_new, ok, _, _ = solve_pose(self.robot, target, q, tol=1e-9 if t_next < 1 else self.tol, max_iter=30)
-            if ok and np.max(np.abs(q_new - q)) < self.max_branch_jump:
+            # A start at a singularity (e.g. a stretched wrist, q5 = 0) has no defined wrist
+            # branch: the first small pose steps may swing the coupled joints by up to pi.
+            if ok and np.max(np.abs(q_new - q)) < math.pi:
                 q, tau = q_new, t_next
                 dtau = min(dtau * 1.5, 1.0 / n)
             else:

@@ -236,3 +236,15 @@ def test_scenario_bad_inputs():
         sc.replace(timing="s-curve")
     with pytest.raises(UnknownName, match="unknown preset 'nope'"):
         Scenario.preset("nope")
+
+
+def test_ik_from_a_singular_start_configuration():
+    """IRB 120 at joint zero has its wrist stretched (q5 = 0): the continuation still finds the belt."""
+    r = Robot.preset("irb120")
+    conv = Conveyor(origin=[0.45, 0, 0], direction=[0, 1, 0], speed=0.6, s_min=-0.3, s_max=0.3, grasp_height=0.05)
+    ik = GraspIK(r, conv, np.zeros(6))
+    assert ik.table_interval is not None and ik.table_interval[0] < -0.3 < 0.3 < ik.table_interval[1]
+    for s in np.linspace(-0.3, 0.3, 13):
+        sol = ik.solve(s)
+        assert sol.success
+        np.testing.assert_allclose(_pin_fk(r, sol.q).translation, conv.grasp_position(s), atol=1e-9)
