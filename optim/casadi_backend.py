@@ -39,6 +39,10 @@ class CasadiNlpsolBackend:
         """Map the solver's stats to an :class:`NLPStatus` (before the constraint check)."""
         raise NotImplementedError
 
+    def return_status(self, stats: dict) -> str:
+        """The solver's own status as a readable string (default: ``stats["return_status"]``)."""
+        return str(stats.get("return_status", "unknown"))
+
     def solve(self, nlp: TranscribedNLP) -> BackendOutput:
         """Solve ``nlp`` from ``nlp.x0``; never raises on a solver failure (it is classified)."""
         import casadi as ca
@@ -59,7 +63,7 @@ class CasadiNlpsolBackend:
             x=x,
             objective=float(res["f"]),
             status=self.classify(stats),
-            return_status=str(stats.get("return_status", "unknown")),
+            return_status=self.return_status(stats),
             iterations=int(stats.get("iter_count", 0)),
             solve_time_s=elapsed,
         )

@@ -5,7 +5,9 @@ accelerations, integrated exactly (``q+ = q + h qd + h^2 a / 2``, ``qd+ = qd + h
 Variables are ordered stage by stage, ``[X_0, U_0, X_1, U_1, ..., X_N]`` with the state
 ``X_k = (q_k [rad], qd_k [rad/s], T_k [s])`` (the catch time carried as a constant state, so the
 problem keeps the optimal-control structure that fatrop exploits) and the control
-``U_k = a_k [rad/s^2]``.
+``U_k = a_k [rad/s^2]``. The constraints follow the same order: the ``N`` gap-closing blocks
+``X_{k+1} - F(X_k, U_k)``, then the terminal constraints; ``TranscribedNLP.stage_structure``
+gives the stage sizes (``N`` and per-stage ``nx``, ``nu``, ``ng`` lists of length ``N + 1``).
 
     minimise    T
     subject to  X_0 = (q0, v0, T),  gap-closing dynamics on every interval
@@ -133,6 +135,8 @@ def build_trajectory(
         ubg.append(np.zeros(6))
         eq.append(np.ones(6, bool))
 
+    n_terminal = sum(int(np.size(b)) for b in lbg[N:])  # rows after the N * nx gap-closing ones
+
     # bounds, stage by stage
     T_lo, T_hi = problem.T_bounds
     T_lo = max(T_lo, problem.t_now + 1e-3)
@@ -189,5 +193,5 @@ def build_trajectory(
         formulation="trajectory", x=x, f=TN, g=ca.vertcat(*g),
         lbx=lbx, ubx=ubx, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg), x0=x0,
         decode=decode, equality=np.concatenate(eq),
-        stage_structure={"N": N, "nx": nx, "nu": nu},
+        stage_structure={"N": N, "nx": [nx] * (N + 1), "nu": [nu] * N + [0], "ng": [0] * N + [n_terminal]},
     )

@@ -300,3 +300,79 @@ def test_match_belt_velocity():
     J = ca.Function("J", [q], [ca.jacobian(tool_fk(sc.robot)(q)[0], q)])
     v_tool = np.array(J(res.q_f)) @ res.trajectory["qdot"][-1]
     np.testing.assert_allclose(v_tool, sc.conveyor.speed * sc.conveyor.direction, atol=1e-6)
+
+
+# ---------------------------------------------------------------------------------- fatrop
+needs_fatrop = pytest.mark.skipif("fatrop" not in available_solvers(), reason="this CasADi has no fatrop plugin")
+
+
+@needs_fatrop
+@pytest.mark.parametrize("name", PRESETS)
+def test_fatrop_agrees_with_ipopt_trajectory(name):
+    a = nlp(name, "trajectory", "ipopt")
+    b = nlp(name, "trajectory", "fatrop")
+    assert a.success and b.success, (a.message, b.message)
+    assert b.status is NLPStatus.SOLVED and b.return_status.split(";")[0] in ("Success", "StopAtAcceptablePoint")
+    assert abs(a.catch_time - b.catch_time) < 1e-4
+    assert abs(a.catch_time - b.catch_time) <= 1e-5 * a.catch_time
+    np.testing.assert_allclose(a.q_f, b.q_f, atol=1e-4, rtol=0)
+    assert b.swivel == a.swivel and b.solver == "fatrop"
+    _check_trajectory(scenario(name), b)
+
+
+@needs_fatrop
+@pytest.mark.parametrize("name", PRESETS)
+def test_fatrop_agrees_with_ipopt_endpoint(name):
+    # the endpoint NLP has no stages: fatrop solves it as one stage (N = 0)
+    a, b = nlp(name, "endpoint", "ipopt"), nlp(name, "endpoint", "fatrop")
+    assert a.success and b.success, (a.message, b.message)
+    assert abs(a.catch_time - b.catch_time) < 1e-6
+    np.testing.assert_allclose(a.q_f, b.q_f, atol=1e-5, rtol=0)
+
+
+@needs_fatrop
+@pytest.mark.parametrize("formulation", ["endpoint", "trajectory"])
+def test_fatrop_too_fast_is_not_a_catch(formulation):
+    res = solve_rendezvous(Scenario.preset("too-fast"), formulation=formulation, solver="fatrop", N=40)
+    assert not res.success and not res.found
+    assert res.status is NLPStatus.INFEASIBLE  # fatrop's LocalInfeasibility
+    assert res.catch_time is None and res.s is None and res.q_f is None and res.trajectory is None
+    assert res.last_iterate is not None
+
+
+@needs_fatrop
+def test_fatrop_iteration_limit_is_not_a_solution(monkeypatch):
+    from intercept.optim.fatrop_ import BACKEND
+
+    base = BACKEND.options
+
+    def short(nlp_):
+        opts = base(nlp_)
+        return {**opts, "fatrop": {**opts["fatrop"], "max_iter": 3}}
+
+    monkeypatch.setattr(BACKEND, "options", short)
+    res = solve_rendezvous(scenario("front-center"), formulation="trajectory", solver="fatrop")
+    assert not res.success and res.status is NLPStatus.MAX_ITERATIONS
+    assert res.catch_time is None and "MaxIterExceeded" in res.return_status
+
+
+@needs_fatrop
+def test_fatrop_stage_structure_is_checked():
+    import dataclasses
+
+    from intercept.optim.fatrop_ import BACKEND
+    from intercept.optim.problem import RendezvousProblem
+    from intercept.optim.trajectory import build_trajectory
+
+    sc = scenario("front-center")
+    problem = RendezvousProblem.from_scenario(sc, "ccw")
+    tn = build_trajectory(problem, 0.5, sc.q0, N=10)
+    st = tn.stage_structure
+    assert st["N"] == 10 and len(st["nx"]) == len(st["nu"]) == len(st["ng"]) == 11
+    assert sum(st["nx"]) + sum(st["nu"]) == tn.x.shape[0]
+    assert sum(st["nx"][1:]) + sum(st["ng"]) == tn.g.shape[0]
+    opts = BACKEND.options(tn)
+    assert opts["structure_detection"] == "manual" and opts["N"] == 10
+    bad = dataclasses.replace(tn, stage_structure={**st, "ng": [0] * 11})
+    with pytest.raises(InvalidInput, match="stage structure"):
+        BACKEND.options(bad)
