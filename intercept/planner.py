@@ -20,13 +20,20 @@ SEARCH_METHODS = ("improved", "bisection")
 METHODS = SEARCH_METHODS + ("casadi", "auto")
 
 
+MAX_TOL = 0.1  # [s]: beyond this "on time" would no longer mean arriving together
+
+
 def _check_tol(tol) -> float:
+    if isinstance(tol, (bool, bytes, str)):
+        raise InvalidInput(f"tol must be a number in s, got {tol!r}")
     try:
         t = float(tol)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InvalidInput(f"tol must be a number in s, got {tol!r}") from exc
     if not (t > 0 and math.isfinite(t)):
         raise InvalidInput(f"tol = {tol!r} s must be a positive finite number")
+    if t > MAX_TOL:
+        raise InvalidInput(f"tol = {t!r} s is larger than {MAX_TOL} s: the robot could be that late at an 'optimal' catch")
     return t
 
 
@@ -88,38 +95,27 @@ def _no_solution(method, t0, window, message, evaluations=0, iterations=0, detai
     )
 
 
-def _reach_boundary(t_r, inside: float, outside: float, log: list, xtol: float = 1e-7) -> float:
-    """Bisection on finiteness of t_r between a reachable and an unreachable point [m].
-
-    Returns the reachable end of the final interval; every t_r call is appended to ``log``.
-    """
+def _edge(inside_ok, inside: float, outside: float, log: list, xtol: float = 1e-7) -> float:
+    """Bisection between a point inside a piece and one outside it [m]: the inside end of the
+    final interval. ``inside_ok(s)`` tells whether s is still in the piece; every call costs
+    one t_r evaluation, appended to ``log`` as ``(s, t_r(s))``."""
     while abs(outside - inside) > xtol:
         mid = 0.5 * (inside + outside)
-        t = t_r(mid)
+        ok, t = inside_ok(mid)
         log.append((mid, t))
-        if math.isfinite(t):
+        if ok:
             inside = mid
         else:
             outside = mid
     return inside
 
 
-def reachable_pieces(scenario: Scenario, window: tuple[float, float]) -> list[tuple[float, float, float | None]]:
-    """Split the searched window where joint limits make the grasp unreachable on the start branch.
-
-    Returns ``(a, b, gap_before)`` per piece [m] in belt order: the piece spans IK table nodes
-    whose targets are within the limits (or the window's ends), and ``gap_before`` is the last
-    unreachable node before it (None at the window's start). Uses the IK table only: no t_r
-    evaluation. The usual window is one piece ``(lo, hi, None)``.
-    """
-    lo, hi = window
-    pieces = []
-    for first, last, before, after in scenario.arrival_model.feasible_runs(lo, hi):
-        a = lo if before is None else first
-        b = hi if after is None else last
-        if a < b:
-            pieces.append((a, b, before))
-    return pieces
+def reachable_pieces(scenario: Scenario, window: tuple[float, float]):
+    """The searched window split where t_r is infinite (joint limits cut the reach on the start
+    branch) or jumps (a joint target switches to another 2*pi representative, e.g. a forced
+    swivel turning the long way): :class:`intercept.models.arrival.Piece` objects in belt
+    order, from the IK table (no t_r evaluation). The usual window is one piece."""
+    return scenario.arrival_model.pieces(*window)
 
 
 def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solution:
@@ -131,28 +127,55 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
         return _no_solution(method, t0, window, "the joint limits exclude the whole window on the start configuration's IK branch")
     c1, c2 = scenario.object_line
     t_r = scenario.robot_arrival_time
+    am = scenario.arrival_model
     iterates: list = []
-    spent = 0
-    for a, b, gap_before in pieces:  # in belt order: the first piece with an admissible point has the earliest catch
-        earlier = spent  # evaluations before this piece's
-        res = first_crossing(t_r, c1, c2, a, b, tol=tol, method=method)
-        spent += res.evaluations
-        iterates += [list(p) for p in res.iterates]
-        if res.kind == "waiting" and gap_before is not None:
-            # Early at the piece's first node: the earliest catch lies between the edge of reach
-            # (located by bisection on finiteness of t_r) and that node.
-            log: list = []
-            edge = _reach_boundary(t_r, a, gap_before, log)
-            spent += len(log)
-            iterates += [list(p) for p in log]
-            if edge < a:
-                earlier = spent
-                res = first_crossing(t_r, c1, c2, edge, a, tol=tol, method=method)
-                spent += res.evaluations
-                iterates += [list(p) for p in res.iterates]
-                a = edge
-        if res.kind != "none":
+    spent = 0  # t_r evaluations so far
+    before_last = 0  # evaluations before the last first_crossing call
+    last: tuple[float, float] | None = None  # interval of the last first_crossing call
+
+    def run(a: float, b: float):
+        nonlocal spent, before_last, last
+        before_last = spent
+        r = first_crossing(t_r, c1, c2, a, b, tol=tol, method=method)
+        spent += r.evaluations
+        iterates.extend(list(p) for p in r.iterates)
+        last = (a, b)
+        return r
+
+    def edge(q_ref, inside: float, outside: float) -> float:
+        nonlocal spent
+        log: list = []
+        e = _edge(lambda x: (am.continues(x, q_ref), t_r(x)), inside, outside, log)
+        spent += len(log)
+        iterates.extend(list(p) for p in log)
+        return e
+
+    res = None
+    for pc in pieces:  # in belt order: the first piece with an admissible point has the earliest catch
+        a, b = pc.a, pc.b
+        res = run(a, b) if a < b else None
+        if pc.left_out is not None and (res is None or res.kind == "waiting"):
+            # Early at the piece's first node (or a one-node piece): the earliest catch lies
+            # between the piece's true edge, located by bisection, and that node.
+            e = edge(pc.q_first, a, pc.left_out)
+            if e < a and res is not None:
+                res = run(e, a)
+            a = e
+        if pc.right_out is not None and (res is None or res.kind == "none"):
+            # Late up to the piece's last node: the sliver up to the piece's true edge remains.
+            e = edge(pc.q_last, b, pc.right_out)
+            start = a if res is None else b
+            if e > start:
+                res = run(start, e)
+            b = e
+        if res is not None and res.kind != "none":
             break
+    window = (min(pieces[0].a, last[0] if last else pieces[0].a), max(pieces[-1].b, last[1] if last else pieces[-1].b))
+    base_details = {"iterates": iterates, "pieces": [(p.a, p.b) for p in pieces], "tol": tol}
+    if res is None:
+        return _no_solution(method, t0, window, "the reachable pieces of the window are narrower than 0.1 um",
+                            spent, 0, base_details)
+    a, b = last
     iterations = res.search.iterations if res.search is not None else 0
     evaluations = spent
     details = {
@@ -160,15 +183,12 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
         "search_status": res.status.value,
         "split": res.split,
         "bracket": res.bracket,
-        "bracket_evaluations": earlier + res.bracket_evaluations,
+        "bracket_evaluations": before_last + res.bracket_evaluations,
         "search_evaluations": res.evaluations - res.bracket_evaluations,
-        "iterates": iterates,
-        "pieces": [(p[0], p[1]) for p in pieces],
-        "tol": tol,
+        **base_details,
     }
-    window = (min(pieces[0][0], a), pieces[-1][1])
     if res.kind == "waiting":
-        at = "start of the searched window" if a == pieces[0][0] else f"start of the reachable piece [{a:.4g}, {b:.4g}] m"
+        at = "start of the searched window" if a == window[0] else f"start of the reachable piece [{a:.4g}, {b:.4g}] m"
         return _solution_at(
             scenario, a, Mode.WAITING, method=method, evaluations=evaluations, iterations=0, t0=t0,
             window=window, details=details,
@@ -181,15 +201,15 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
             message="robot and object arrive together at the first intersection of t_r and t_o",
         )
     if res.kind == "crossing" and res.root is not None:
-        # No |t_o - t_r| < tol point: t_r jumps across t_o (e.g. at the edge of reach). The
-        # root is the admissible end of a collapsed bracket: the earliest point where the
-        # robot can be, early, and wait.
-        s = res.root
-        if scenario.robot_arrival_time(s) <= scenario.object_arrival_time(s):
+        # No |t_o - t_r| < tol point: t_r jumps across t_o inside the piece. The root is the
+        # admissible end of a collapsed bracket: the earliest point where the robot can be,
+        # early, and wait.
+        s_w = res.root
+        if scenario.robot_arrival_time(s_w) <= scenario.object_arrival_time(s_w):
             return _solution_at(
-                scenario, s, Mode.WAITING, method=method, evaluations=evaluations, iterations=iterations,
+                scenario, s_w, Mode.WAITING, method=method, evaluations=evaluations, iterations=iterations,
                 t0=t0, window=window, details=details,
-                message=f"t_r jumps across t_o at s = {s:.6g} m ({res.status.value}): the robot arrives early there and waits",
+                message=f"t_r jumps across t_o at s = {s_w:.6g} m ({res.status.value}): the robot arrives early there and waits",
             )
     if res.kind == "none":
         msg = "t_r > t_o over the whole searched window: the robot cannot catch the object"
@@ -201,6 +221,11 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
 def _plan_nlp(scenario: Scenario, tol: float, t0: float, *, formulation, solver, warm_start, N, method="casadi", search=None) -> Solution:
     from intercept.optim import solve_rendezvous
 
+    if scenario.timing != "trapezoid":
+        raise InvalidInput(
+            f"the NLP models the trapezoid timing law; scenario {scenario.name!r} uses {scenario.timing!r} "
+            "(jerk limits): use timing='trapezoid' or a search method"
+        )
     window, why = search_window(scenario)
     res = solve_rendezvous(scenario, formulation=formulation, solver=solver, warm_start=warm_start, N=N)
     details = {
@@ -223,6 +248,11 @@ def _plan_nlp(scenario: Scenario, tol: float, t0: float, *, formulation, solver,
     t_o = scenario.object_arrival_time(s_c)
     arr = scenario.robot_arrival(s_c)
     t_r = arr.time if arr.reachable else float(res.catch_time)
+    if t_r > float(res.catch_time) + max(tol, 1e-6):
+        # The NLP's motion is not the planner's t_r (e.g. another joint representative): never
+        # report a catch the scenario's own timing says the robot is late for.
+        return _no_solution(method, t0, window, f"the NLP's catch at s = {s_c:.6g} m is not admissible under the scenario's "
+                            f"t_r ({t_r:.6g} s > catch time {float(res.catch_time):.6g} s)", evaluations, res.iterations, details)
     q = np.array(res.q_f, dtype=float)
     q.setflags(write=False)
     pos = scenario.robot.tool_position(q)
@@ -308,6 +338,10 @@ def plan(
         return _plan_nlp(scenario, tol, t0, **nlp)
     sol = _plan_search(scenario, "improved", tol, t0)
     reason = _distrust(scenario, sol)
+    if reason and scenario.timing != "trapezoid":
+        details = {**sol.details, "answered_by": "search", "fallback_reason": reason,
+                   "fallback": f"not available: the NLP models the trapezoid law, the scenario uses {scenario.timing!r}"}
+        return replace(sol, method="auto", details=details, solve_time_s=time.perf_counter() - t0)
     if not reason:
         return replace(sol, method="auto", details={**sol.details, "answered_by": "search", "fallback_reason": ""},
                        solve_time_s=time.perf_counter() - t0)
@@ -328,10 +362,14 @@ def assess(scenario: Scenario, s: float, tol: float = 1e-4) -> PointAssessment:
     Raises:
         InvalidInput: ``s`` not finite, or bad ``tol``.
     """
+    if not isinstance(scenario, Scenario):
+        raise InvalidInput(f"assess() needs a Scenario, got {type(scenario).__name__}")
     tol = _check_tol(tol)
+    if isinstance(s, (bool, str, bytes)):
+        raise InvalidInput(f"belt coordinate s must be a number in m, got {s!r}")
     try:
         s = float(s)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise InvalidInput(f"belt coordinate s must be a number in m, got {s!r}") from exc
     if not math.isfinite(s):
         raise InvalidInput(f"belt coordinate s = {s!r} must be finite")

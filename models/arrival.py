@@ -23,7 +23,7 @@ from intercept.exceptions import InvalidInput
 from .ik import GraspIK
 from .robot import Robot
 
-__all__ = ["SWIVEL_DIRECTIONS", "RobotArrival", "ArrivalModel"]
+__all__ = ["SWIVEL_DIRECTIONS", "RobotArrival", "ArrivalModel", "Piece"]
 
 SWIVEL_DIRECTIONS = ("any", "cw", "ccw")
 TWO_PI = 2.0 * math.pi
@@ -59,6 +59,28 @@ def _representatives(value: float, lower: float, upper: float) -> np.ndarray:
     k_lo = math.ceil((lower - value) / TWO_PI - 1e-12)
     k_hi = math.floor((upper - value) / TWO_PI + 1e-12)
     return value + TWO_PI * np.arange(k_lo, k_hi + 1)
+
+
+@dataclass
+class Piece:
+    """A stretch of belt on which t_r is finite and continuous (see :meth:`ArrivalModel.pieces`).
+
+    Attributes:
+        first, last: its first and last IK table node [m].
+        left_out, right_out: the table nodes just outside it [m] (None where the piece runs to
+            the end of the interval asked for, or of the table).
+        q_first, q_last: the joint targets [rad] at ``first`` and ``last``.
+        a, b: the piece clipped to the interval asked for [m].
+    """
+
+    first: float
+    last: float
+    left_out: float | None
+    right_out: float | None
+    q_first: np.ndarray
+    q_last: np.ndarray
+    a: float = 0.0
+    b: float = 0.0
 
 
 class ArrivalModel:
@@ -116,34 +138,79 @@ class ArrivalModel:
             out.append(("cw", t))
         return out
 
-    def feasible_runs(self, lo: float, hi: float) -> list[tuple[float, float, float | None, float | None]]:
-        """Runs of IK table nodes in [lo, hi] [m] whose joint target lies within the limits.
+    def _target_and_time(self, q_branch: np.ndarray) -> tuple[np.ndarray | None, float]:
+        """Chosen joint target [rad] and arrival time [s] for a branch IK solution (None, inf if none)."""
+        best = None
+        for _, q_t in self.joint_target(q_branch):
+            d = float(self.timing.duration(self.q0, q_t, self.v0))
+            if best is None or d < best[1]:
+                best = (q_t, d)
+        return (None, math.inf) if best is None else (best[0], self.t_now + best[1])
 
-        Joint limits can make the middle of the belt unreachable on the start branch (t_r = inf
-        there), which splits the window into pieces that must be searched one after the other.
-        Each run is ``(first, last, before, after)``: its first and last feasible node [m] and the
-        infeasible nodes just outside it (None at the ends of [lo, hi]). Uses the table only (no
-        IK solve); cached per (lo, hi).
+    def pieces(self, lo: float, hi: float, jump: float = 0.05) -> list["Piece"]:
+        """Split [lo, hi] [m] into the pieces on which t_r is finite and continuous.
+
+        t_r stops being one quasi-convex curve where joint limits make the grasp unreachable on
+        the start branch (t_r = inf), and where the chosen target of a joint switches to another
+        2*pi representative with a jump in time (e.g. a forced swivel direction whose target
+        crosses the start angle: the short turn becomes a near-full turn). Both are found on the
+        IK table's nodes (no IK solve): a break lies between two adjacent nodes, whose belt
+        coordinates the pieces keep so that the exact edge can be located when needed.
+        Cached per (lo, hi) with the timing law, start state and swivel rule.
+
+        Args:
+            lo, hi: the interval [m] (inside the IK table's span).
+            jump: a change of t_r [s] between adjacent nodes (1 cm apart) that counts as a break
+                when it comes with a representative switch.
         """
-        key = ("runs", self.swivel, lo, hi)
+        v0 = None if self.v0 is None else tuple(np.asarray(self.v0).tolist())
+        key = ("pieces", self.swivel, self.timing.name, v0, self.t_now, lo, hi, jump)
         cache = self.ik.annotations
         if key in cache:
             return cache[key]
-        nodes = self.ik.nodes_between(lo, hi)
-        runs: list[list] = []
-        prev_s, prev_ok = None, None
-        for s, q in nodes:
-            ok = bool(self.joint_target(q))
-            if ok and not prev_ok:
-                runs.append([s, s, prev_s, None])
-            elif ok:
-                runs[-1][1] = s
-            elif prev_ok:
-                runs[-1][3] = s
-            prev_s, prev_ok = s, ok
-        out = [tuple(r) for r in runs]
-        cache[key] = out
-        return out
+        step = self.ik.step
+        nodes = self.ik.nodes_between(lo - 1.5 * step, hi + 1.5 * step)
+        out: list[Piece] = []
+        cur: Piece | None = None
+        prev: tuple[float, np.ndarray | None, float] | None = None
+        for s_k, q in nodes:
+            q_t, t = self._target_and_time(q)
+            broken = cur is not None and (
+                q_t is None
+                or (np.max(np.abs(q_t - prev[1])) > math.pi and abs(t - prev[2]) > jump)
+            )
+            if broken:
+                cur.right_out = s_k
+                out.append(cur)
+                cur = None
+            if q_t is not None:
+                if cur is None:
+                    cur = Piece(s_k, s_k, None if prev is None else prev[0], None, q_t, q_t)
+                else:
+                    cur.last, cur.q_last = s_k, q_t
+            prev = (s_k, q_t, t)
+        if cur is not None:
+            out.append(cur)
+        pieces = []
+        for pc in out:
+            a = lo if pc.left_out is None or pc.first <= lo else pc.first
+            b = hi if pc.right_out is None or pc.last >= hi else pc.last
+            if a > hi or b < lo:
+                continue
+            pc.a, pc.b = a, b
+            if a == lo:
+                pc.left_out = None
+            if b == hi:
+                pc.right_out = None
+            pieces.append(pc)
+        cache[key] = pieces
+        return pieces
+
+    def continues(self, s: float, q_ref: np.ndarray) -> bool:
+        """True if t_r at ``s`` [m] is finite and its target stays within pi of ``q_ref`` on every
+        joint (the same piece of t_r as the table node whose target is ``q_ref``)."""
+        arr = self.arrival(s)
+        return arr.reachable and bool(np.max(np.abs(arr.q - q_ref)) < math.pi)
 
     def arrival(self, s: float, swivel: str | None = None) -> RobotArrival:
         """Full arrival record at ``s`` [m] (cached per (s, swivel))."""

@@ -131,7 +131,7 @@ class GraspIK:
         self.tol = float(tol)
         self.max_branch_jump = float(max_branch_jump)
         self.solves = 0  # number of query solves (not counting the table)
-        self.annotations: dict = {}  # per-table caches of derived data (see ArrivalModel.feasible_runs)
+        self.annotations: dict = {}  # per-table caches of derived data (see ArrivalModel.pieces)
         lo, hi = conveyor.s_min - margin, conveyor.s_max + margin
         s_start = min(max(conveyor.coordinate_of(robot.tool_position(self.q0)), lo), hi)
         self._s_anchor = s_start
@@ -213,7 +213,10 @@ class GraspIK:
         """Table configuration nearest to ``s`` (None if ``s`` is beyond the table)."""
         if not self._nodes:
             return None
-        k = int(round((float(s) - self._s_anchor) / self.step))
+        x = (float(s) - self._s_anchor) / self.step
+        if not math.isfinite(x) or abs(x) > 1e9:
+            return None
+        k = int(round(x))
         if k < self._k_min - 1 or k > self._k_max + 1:
             return None
         k = min(max(k, self._k_min), self._k_max)

@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from intercept import Mode, Scenario, Status, plan
+from intercept import InvalidInput, Mode, Scenario, Status, plan
 from intercept.models import ConveyedObject, Robot
 
 from conftest import fresh, preset
@@ -131,3 +131,53 @@ def test_cli_solve_casadi_and_compare():
     assert r.returncode == 0 and "casadi endpoint/sqp-osqp" in r.stdout
     r = _cli("solve", "--method", "casadi", "--solver", "snopt")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+
+
+DATA = __import__("pathlib").Path(__file__).resolve().parent / "data"
+
+
+@pytest.mark.parametrize("name", ["forced-swivel-jump", "reach-edge-sliver", "two-pieces"])
+def test_discontinuous_t_r_is_searched_piece_by_piece(name):
+    """Review cases: a forced swivel whose target crosses the start angle (t_r jumps by a near
+    full base turn), an admissible sliver between the last IK table node and the edge of reach,
+    and a window cut in two pieces. The answer is the earliest admissible point on a dense grid."""
+    sc = Scenario.from_file(DATA / f"{name}.json")
+    c = sc.conveyor
+    xs = np.linspace(c.s_min, c.s_max, 20001)
+    g = np.array([sc.object_arrival_time(x) - sc.robot_arrival_time(x) for x in xs])
+    ok = (g >= 0) & (xs >= sc.object_position(sc.t_now))
+    expected = float(xs[np.argmax(ok)])
+    for method in ("improved", "bisection"):
+        sol = plan(sc.replace(), method=method)
+        assert sol.found
+        assert sol.s == pytest.approx(expected, abs=2e-4)
+        assert abs(sc.object_arrival_time(sol.s) - sc.robot_arrival_time(sol.s)) <= 1e-4 or sol.mode is Mode.WAITING
+
+
+def test_window_without_a_table_node_inside():
+    d = preset("front-center").to_dict()
+    c0 = 0.0
+    d["conveyor"]["window"] = [c0 + 0.045, c0 + 0.049]  # narrower than the IK table spacing
+    sc = Scenario.from_dict(d)
+    sol = plan(sc)
+    assert sol.found and sol.mode is Mode.WAITING and sol.s == pytest.approx(0.045)
+
+
+def test_nlp_refuses_jerk_limited_timing_and_auto_says_why():
+    sc = preset("front-center").replace(timing="ruckig")
+    with pytest.raises(InvalidInput, match="trapezoid timing law"):
+        plan(sc, method="casadi")
+    narrow = _narrow_window_scenario(0.001).replace(timing="ruckig")
+    auto = plan(narrow, method="auto")
+    assert auto.details["answered_by"] == "search"
+    if auto.details["fallback_reason"]:
+        assert "not available" in auto.details["fallback"]
+    if auto.found:  # whatever answered, a catch is admissible under the scenario's own t_r
+        assert narrow.robot_arrival_time(auto.s) <= auto.catch_time + 1e-9
+
+
+def test_assess_rejects_non_scenarios():
+    with pytest.raises(InvalidInput, match="needs a Scenario"):
+        __import__("intercept").assess("front-center", 0.1)
+    with pytest.raises(InvalidInput, match="must be a number"):
+        __import__("intercept").assess(preset("front-center"), "0.1")

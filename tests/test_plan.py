@@ -219,7 +219,7 @@ def test_solution_is_frozen_and_json_ready():
     assert none["status"] == "no_solution" and none["s"] is None
 
 
-@pytest.mark.parametrize("tol", [0.0, -1e-3, float("nan"), float("inf"), "abc"])
+@pytest.mark.parametrize("tol", [0.0, -1e-3, float("nan"), float("inf"), "abc", True, 0.5, 10**400])
 def test_bad_tolerance(tol):
     with pytest.raises(InvalidInput, match="tol"):
         plan(preset("front-center"), tol=tol)
