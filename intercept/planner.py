@@ -95,10 +95,12 @@ def _no_solution(method, t0, window, message, evaluations=0, iterations=0, detai
     )
 
 
-def _edge(inside_ok, inside: float, outside: float, log: list, xtol: float = 1e-7) -> float:
-    """Bisection between a point inside a piece and one outside it [m]: the inside end of the
-    final interval. ``inside_ok(s)`` tells whether s is still in the piece; every call costs
-    one t_r evaluation, appended to ``log`` as ``(s, t_r(s))``."""
+def _edge(inside_ok, inside: float, outside: float, log: list, xtol: float = 1e-7) -> tuple[float, float]:
+    """Bisection between a point inside a piece and one outside it [m], down to ``xtol``.
+
+    ``inside_ok(s)`` returns (still in the piece?, t_r(s)); each call is one t_r evaluation,
+    appended to ``log`` as ``(s, t_r(s))``. Returns the final ``(inside, outside)`` pair.
+    """
     while abs(outside - inside) > xtol:
         mid = 0.5 * (inside + outside)
         ok, t = inside_ok(mid)
@@ -107,7 +109,7 @@ def _edge(inside_ok, inside: float, outside: float, log: list, xtol: float = 1e-
             inside = mid
         else:
             outside = mid
-    return inside
+    return inside, outside
 
 
 def reachable_pieces(scenario: Scenario, window: tuple[float, float]):
@@ -132,6 +134,7 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
     spent = 0  # t_r evaluations so far
     before_last = 0  # evaluations before the last first_crossing call
     last: tuple[float, float] | None = None  # interval of the last first_crossing call
+    searched: list[tuple[float, float]] = []  # intervals handed to first_crossing, in order
 
     def run(a: float, b: float):
         nonlocal spent, before_last, last
@@ -140,41 +143,59 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
         spent += r.evaluations
         iterates.extend(list(p) for p in r.iterates)
         last = (a, b)
+        searched.append(last)
         return r
 
-    def edge(q_ref, inside: float, outside: float) -> float:
+    def edge(q_ref, inside: float, outside: float, xtol: float) -> tuple[float, float]:
         nonlocal spent
         log: list = []
-        e = _edge(lambda x: (am.continues(x, q_ref), t_r(x)), inside, outside, log)
+        e = _edge(lambda x: (am.continues(x, q_ref), t_r(x)), inside, outside, log, xtol)
         spent += len(log)
         iterates.extend(list(p) for p in log)
         return e
 
+    lo, hi = window
     res = None
     for pc in pieces:  # in belt order: the first piece with an admissible point has the earliest catch
-        a, b = pc.a, pc.b
+        # Where the piece begins: the window's start, or between its first table node and the
+        # node before, located to 0.1 mm (t_r is often at its lowest there, e.g. next to a forced
+        # swivel's jump, so the earliest catch can lie before the first node).
+        out = None
+        if pc.left_out is None or pc.first <= lo:
+            a = lo
+        else:
+            a, out = edge(pc.q_first, pc.first, pc.left_out, 1e-4)
+            a = max(a, lo)
+        if pc.right_out is None or pc.last >= hi:
+            b = hi
+        elif pc.last < lo:  # the piece's nodes end before the window: does its edge reach into it?
+            b, _ = edge(pc.q_last, pc.last, pc.right_out, 1e-7)
+        else:
+            b = pc.last
+        if b <= lo or a >= hi:
+            continue
         res = run(a, b) if a < b else None
-        if pc.left_out is not None and (res is None or res.kind == "waiting"):
-            # Early at the piece's first node (or a one-node piece): the earliest catch lies
-            # between the piece's true edge, located by bisection, and that node.
-            e = edge(pc.q_first, a, pc.left_out)
-            if e < a and res is not None:
+        if out is not None and res is not None and res.kind == "waiting":
+            # Early already at that edge: the earliest catch is at the exact edge.
+            e, _ = edge(pc.q_first, a, out, 1e-7)
+            if e < a:
                 res = run(e, a)
-            a = e
-        if pc.right_out is not None and (res is None or res.kind == "none"):
+                a = e
+        if pc.right_out is not None and lo <= pc.last < hi and (res is None or res.kind == "none"):
             # Late up to the piece's last node: the sliver up to the piece's true edge remains.
-            e = edge(pc.q_last, b, pc.right_out)
+            e, _ = edge(pc.q_last, pc.last, pc.right_out, 1e-7)
+            e = min(e, hi)
             start = a if res is None else b
             if e > start:
                 res = run(start, e)
             b = e
         if res is not None and res.kind != "none":
             break
-    window = (min(pieces[0].a, last[0] if last else pieces[0].a), max(pieces[-1].b, last[1] if last else pieces[-1].b))
-    base_details = {"iterates": iterates, "pieces": [(p.a, p.b) for p in pieces], "tol": tol}
-    if res is None:
-        return _no_solution(method, t0, window, "the reachable pieces of the window are narrower than 0.1 um",
-                            spent, 0, base_details)
+    if last is None:
+        return _no_solution(method, t0, window, "no reachable piece of the window is wider than 0.1 um on the start configuration's IK branch",
+                            spent, 0, {"iterates": iterates, "tol": tol})
+    window = (min(searched[0][0], last[0]), max(searched[-1][1], last[1]))
+    base_details = {"iterates": iterates, "pieces": searched, "tol": tol}
     a, b = last
     iterations = res.search.iterations if res.search is not None else 0
     evaluations = spent

@@ -70,7 +70,6 @@ class Piece:
         left_out, right_out: the table nodes just outside it [m] (None where the piece runs to
             the end of the interval asked for, or of the table).
         q_first, q_last: the joint targets [rad] at ``first`` and ``last``.
-        a, b: the piece clipped to the interval asked for [m].
     """
 
     first: float
@@ -79,8 +78,6 @@ class Piece:
     right_out: float | None
     q_first: np.ndarray
     q_last: np.ndarray
-    a: float = 0.0
-    b: float = 0.0
 
 
 class ArrivalModel:
@@ -154,8 +151,9 @@ class ArrivalModel:
         the start branch (t_r = inf), and where the chosen target of a joint switches to another
         2*pi representative with a jump in time (e.g. a forced swivel direction whose target
         crosses the start angle: the short turn becomes a near-full turn). Both are found on the
-        IK table's nodes (no IK solve): a break lies between two adjacent nodes, whose belt
-        coordinates the pieces keep so that the exact edge can be located when needed.
+        IK table's nodes (no IK solve) over [lo, hi] and a node beyond each end: a break lies
+        between two adjacent nodes, whose belt coordinates the pieces keep so that the exact
+        edge can be located when needed. The pieces are not clipped to [lo, hi].
         Cached per (lo, hi) with the timing law, start state and swivel rule.
 
         Args:
@@ -191,18 +189,7 @@ class ArrivalModel:
             prev = (s_k, q_t, t)
         if cur is not None:
             out.append(cur)
-        pieces = []
-        for pc in out:
-            a = lo if pc.left_out is None or pc.first <= lo else pc.first
-            b = hi if pc.right_out is None or pc.last >= hi else pc.last
-            if a > hi or b < lo:
-                continue
-            pc.a, pc.b = a, b
-            if a == lo:
-                pc.left_out = None
-            if b == hi:
-                pc.right_out = None
-            pieces.append(pc)
+        pieces = [pc for pc in out if pc.last >= lo - step or pc.right_out is None or pc.right_out > lo]
         cache[key] = pieces
         return pieces
 

@@ -58,7 +58,8 @@ def test_joint_limit_gap_splits_the_window(s_detect, mode):
     expected = _first_admissible(sc)
     sol = plan(sc)
     assert sol.found and sol.mode is mode
-    assert len(sol.details["pieces"]) == 2
+    searched = sol.details["pieces"]  # the intervals searched, in order: none crosses the gap
+    assert all(not (a < 0.0 < b) for a, b in searched)
     assert sol.s == pytest.approx(expected, abs=2e-4)
     assert sc.robot.within_limits(sol.q) and 0.0 <= sol.q[2] <= 2.2
     nlp = plan(sc, method="casadi", warm_start="cold")

@@ -26,7 +26,7 @@ EXPECTED_EVALUATIONS = {
     "front-end": (8, 14),
     "rear-center": (17, 22),
     "rear-center-cw": (17, 22),
-    "rear-center-ccw": (6, 15),  # ccw reaches only s >= -0.11 m (base limit): the window is cut there
+    "rear-center-ccw": (13, 21),  # ccw reaches only s >= -0.11 m (base limit): 7 evaluations locate that edge
     "too-fast": (13, 13),
 }
 EXPECTED_STATUS = {n: ("intercept", "optimal") for n in EXPECTED_EVALUATIONS}
