@@ -23,8 +23,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _load_scenario(spec: str):
+    from .exceptions import InvalidInput
     from .models.scenario import Scenario, preset_names
 
+    if not spec.strip():
+        raise InvalidInput(f"empty scenario name {spec!r}: give a preset name (intercept scenarios) or a JSON file")
     if spec in preset_names():
         return Scenario.preset(spec)
     if spec.endswith(".json") or Path(spec).exists():
@@ -90,14 +93,16 @@ def _cmd_solve(args) -> int:
 
 
 def _cmd_plot(args) -> int:
-    from .plotting import save_scenario_plot
+    from .plotting import _output_path, save_scenario_plot
 
+    out = _output_path(args.output)  # checked before planning; ".png" appended if no extension
     scenario = _load_scenario(args.scenario)
     if args.timing is not None:
         scenario = scenario.replace(timing=args.timing)
-    sol = save_scenario_plot(scenario, args.output, method=args.method, tol=args.tol)
+    sol = save_scenario_plot(scenario, out, method=args.method, tol=args.tol)
     where = f"catch at s = {sol.s:.4f} m, t = {sol.catch_time:.4f} s ({sol.mode.value})" if sol.found else "no solution"
-    print(f"wrote {args.output}: {scenario.name}, {where}")
+    note = f" (no extension given: {args.output!r} saved as PNG)" if not Path(args.output).suffix else ""
+    print(f"wrote {out}{note}: {scenario.name}, {where}")
     return 0
 
 
@@ -107,9 +112,10 @@ def _compare_rows(scenario, tol):
     from .planner import plan
 
     runs = [("improved", {}), ("bisection", {})]
-    for formulation in FORMULATIONS:
-        for solver in available_solvers():
-            runs.append(("casadi", {"formulation": formulation, "solver": solver}))
+    if scenario.timing == "trapezoid":  # the NLP models the trapezoid law only
+        for formulation in FORMULATIONS:
+            for solver in available_solvers():
+                runs.append(("casadi", {"formulation": formulation, "solver": solver}))
     runs.append(("auto", {}))
     rows = []
     for method, kw in runs:
@@ -137,6 +143,8 @@ def _cmd_compare(args) -> int:
         print(json.dumps({"scenario": scenario.name, "rows": rows}, indent=2))
         return 0
     print(f"scenario {scenario.name}: every method (tol {args.tol:g} s for the searches)")
+    if scenario.timing != "trapezoid":
+        print(f"(no NLP rows: the NLP models the trapezoid law, this scenario uses {scenario.timing})")
     print(f"{'method':30s} {'status':12s} {'catch time [s]':>14s} {'s [m]':>9s} {'t_r evals':>9s} {'NLP iters':>9s} {'time [ms]':>10s}")
     for r in rows:
         nit = "-" if r["nlp_iterations"] is None else str(r["nlp_iterations"])
@@ -191,16 +199,46 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+#: Options whose value is a number, possibly negative in scientific notation (argparse takes
+#: "-1e-3" for an option, not a value: it only knows plain negative numbers like "-0.001").
+_NUMBER_OPTIONS = ("--at", "--tol")
+
+
+def _join_number_options(argv: list[str]) -> list[str]:
+    """``["--at", "-1e-3"]`` -> ``["--at=-1e-3"]`` for the options that take a number."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        token = argv[i]
+        if token == "--":
+            out.extend(argv[i:])
+            break
+        if token in _NUMBER_OPTIONS and i + 1 < len(argv):
+            try:
+                float(argv[i + 1])
+            except ValueError:
+                pass
+            else:
+                out.append(f"{token}={argv[i + 1]}")
+                i += 2
+                continue
+        out.append(token)
+        i += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(_join_number_options(argv))
     if args.command is None:
         parser.print_help()
         return 2
     try:
         return args.func(args)
     except InterceptError as exc:
-        print(f"intercept: error: {exc}", file=sys.stderr)
+        message = " ".join(str(exc).splitlines())  # exactly one line on stderr
+        print(f"intercept: error: {message}", file=sys.stderr)
         return 2
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import operator
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -553,11 +554,13 @@ def save_scenario_plot(scenario: Scenario, path, method: str = "improved", tol: 
     """Plan the catch and write :func:`plot_scenario`'s picture to ``path``.
 
     Uses a stand-alone Agg figure (no pyplot, the user's matplotlib backend is left alone); the
-    format follows the file extension (``.png``, ``.svg``, ``.pdf``, ...).
+    format follows the file extension (``.png``, ``.svg``, ``.pdf``, ...). A path without an
+    extension gets ``.png`` appended (``"fig"`` writes ``fig.png``).
 
     Args:
         scenario: the scenario.
-        path: output file; its folder must exist.
+        path: output file; its folder must exist, its extension must be a format matplotlib
+            writes.
         method: "improved" (Algorithm 4.2) or "bisection" (Algorithm 4.1).
         tol: tolerance on |t_o - t_r| at the catch in [s].
 
@@ -565,24 +568,64 @@ def save_scenario_plot(scenario: Scenario, path, method: str = "improved", tol: 
         The :class:`Solution` drawn (``plan(scenario, method, tol)``).
 
     Raises:
-        UnknownName, InvalidInput: as :func:`intercept.plan`, or the folder of ``path`` does
-            not exist.
+        UnknownName, InvalidInput: as :func:`intercept.plan`; or ``path`` is a directory, its
+            folder does not exist, its extension is not a supported format (the message lists
+            them), or the file cannot be written.
     """
-    path = Path(path)
-    if not path.parent.is_dir():
-        raise InvalidInput(f"cannot write the plot to {str(path)!r}: folder {str(path.parent)!r} does not exist")
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
     except ImportError as exc:  # pragma: no cover - depends on the environment
         raise MissingDependency(
             "plotting needs matplotlib: pip install 'conveyor-intercept[plot]'") from exc
+    path = _output_path(path)
     fig = Figure(figsize=(9, 5.5), dpi=110)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     _, _, solution = plot_scenario(scenario, method, ax=ax, tol=tol)
-    fig.savefig(path, bbox_inches="tight")
+    try:
+        fig.savefig(path, bbox_inches="tight", format=path.suffix[1:].lower())
+    except OSError as exc:
+        raise InvalidInput(f"cannot write the plot to {str(path)!r}: {exc.strerror or exc}") from None
     return solution
+
+
+def _output_path(path) -> Path:
+    """The file :func:`save_scenario_plot` writes for ``path``: ``path`` itself, with ``.png``
+    appended if it has no extension.
+
+    Raises:
+        InvalidInput: ``path`` is not a path, is empty or a directory, its folder does not exist,
+            or its extension is not an image format matplotlib writes (the supported ones are
+            listed).
+        MissingDependency: matplotlib is not installed.
+    """
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise MissingDependency(
+            "plotting needs matplotlib: pip install 'conveyor-intercept[plot]'") from exc
+    text = os.fspath(path) if isinstance(path, os.PathLike) else path
+    if not isinstance(text, str):
+        raise InvalidInput(f"plot path must be a str or os.PathLike, got {type(path).__name__}: {path!r:.80}")
+    if text == "":
+        raise InvalidInput("empty plot file name")
+    path = Path(text)
+    if path.is_dir():
+        raise InvalidInput(f"cannot write the plot to {text!r}: it is a directory")
+    if not path.parent.is_dir():
+        raise InvalidInput(f"cannot write the plot to {text!r}: folder {str(path.parent)!r} does not exist")
+    if not path.suffix:
+        path = path.with_name(path.name + ".png")
+    supported = sorted(FigureCanvasAgg(Figure()).get_supported_filetypes())
+    ext = path.suffix[1:].lower()
+    if ext not in supported:
+        raise InvalidInput(
+            f"cannot write the plot to {text!r}: unsupported format {path.suffix!r}; "
+            f"supported: {', '.join('.' + e for e in supported)}"
+        )
+    return path
 
 
 def _joint_chain_xy(scenario: Scenario, q) -> np.ndarray:

@@ -10,26 +10,64 @@ import pinocchio as pin
 
 from intercept.exceptions import InvalidScenario
 
-__all__ = ["Conveyor", "ConveyedObject"]
+__all__ = ["Conveyor", "ConveyedObject", "X_LIMIT", "H_LIMIT", "SPEED_MIN", "SPEED_MAX", "T_LIMIT", "YAW_LIMIT"]
 
 
-def _finite(value, what: str) -> float:
+#: Physical bounds on the inputs, far beyond any real cell but small enough that no time or
+#: position computed from them overflows: belt coordinates and the origin in [m], the grasp
+#: height in [m], the belt speed in [m/s], clock times in [s], the grasp yaw in [rad].
+X_LIMIT = 1e4
+H_LIMIT = 1e2
+SPEED_MIN = 1e-6
+SPEED_MAX = 1e3
+T_LIMIT = 1e9
+YAW_LIMIT = 1e3
+
+
+def show_value(v) -> str:
+    """``repr(v)`` for a message, shortened for integers too long to read and for long reprs."""
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) >= 10**20:
+        try:
+            digits = str(abs(v))
+        except ValueError:  # beyond sys.get_int_max_str_digits()
+            return "an integer too long to print"
+        return f"{'-' if v < 0 else ''}{digits[:3]}... ({len(digits)}-digit integer)"
+    try:
+        text = repr(v)
+    except ValueError:
+        return f"<{type(v).__name__} too large to print>"
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def bounded_real(value, what: str, limit: float, unit: str, *, error=InvalidScenario) -> float:
+    """``float(value)`` if ``value`` is a real number (not a boolean or a string), finite and
+    within ``+-limit``; else ``error`` naming ``what`` and the value."""
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        raise error(f"{what} must be a number, got {type(value).__name__}: {show_value(value)}")
     try:
         v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InvalidScenario(f"{what} must be a number, got {value!r}") from exc
+    except (TypeError, ValueError):
+        raise error(f"{what} must be a number, got {type(value).__name__}: {show_value(value)}") from None
+    except OverflowError:
+        raise error(f"{what} = {show_value(value)} is out of bounds (|{what}| <= {limit:g} {unit})") from None
     if not math.isfinite(v):
-        raise InvalidScenario(f"{what} = {value!r} must be finite")
+        raise error(f"{what} = {show_value(value)} must be finite")
+    if abs(v) > limit:
+        raise error(f"{what} = {v!r} {unit} is out of bounds (|{what}| <= {limit:g} {unit})")
     return v
 
 
-def _vec3(value, what: str) -> np.ndarray:
+def _vec3(value, what: str, limit: float) -> np.ndarray:
+    if isinstance(value, (str, bytes)):
+        raise InvalidScenario(f"{what} must be 3 numbers, got {show_value(value)}")
     try:
         arr = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise InvalidScenario(f"{what} must be 3 numbers, got {value!r}") from exc
-    if arr.size != 3 or not np.all(np.isfinite(arr)):
-        raise InvalidScenario(f"{what} must be 3 finite numbers, got {value!r}")
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidScenario(f"{what} must be 3 numbers, got {show_value(value)}") from None
+    if arr.size != 3:
+        raise InvalidScenario(f"{what} must be 3 finite numbers, got {show_value(value)}")
+    for i, v in enumerate(arr.tolist()):
+        bounded_real(v, f"{what}[{i}]", limit, "m")
     return arr
 
 
@@ -42,10 +80,17 @@ class Conveyor:
     Attributes:
         origin: a point of the belt line (on the belt surface) in [m], base frame.
         direction: unit vector of the belt motion, horizontal (normalised on construction).
-        speed: belt speed in [m/s], > 0.
-        s_min, s_max: the tracking window in belt coordinates [m] where the robot may catch.
-        grasp_height: tool height above the belt surface at the catch in [m] (approach height).
-        grasp_yaw: angle in [rad] of the tool x axis from the belt direction, about the vertical.
+        speed: belt speed in [m/s], in [SPEED_MIN, SPEED_MAX] = [1e-6, 1e3].
+        s_min, s_max: the tracking window in belt coordinates [m] where the robot may catch,
+            each within +-X_LIMIT = 1e4 m (so are the origin's coordinates).
+        grasp_height: tool height above the belt surface at the catch in [m] (approach height),
+            within +-H_LIMIT = 1e2 m.
+        grasp_yaw: angle in [rad] of the tool x axis from the belt direction, about the vertical,
+            within +-YAW_LIMIT = 1e3 rad.
+
+    Raises:
+        InvalidScenario: a value is not a number (booleans and strings are refused), not finite,
+            out of the bounds above, or the direction is zero or not horizontal.
     """
 
     origin: np.ndarray
@@ -58,26 +103,33 @@ class Conveyor:
     _rotation: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        origin = _vec3(self.origin, "conveyor origin")
-        direction = _vec3(self.direction, "conveyor direction")
-        norm = float(np.linalg.norm(direction))
-        if norm < 1e-9:
+        origin = _vec3(self.origin, "conveyor origin", X_LIMIT)
+        # Direction: only its orientation matters. Scale by the largest component before
+        # normalising, so that neither huge nor tiny components overflow or underflow the norm.
+        direction = _vec3(self.direction, "conveyor direction", math.inf)
+        scale = float(np.max(np.abs(direction)))
+        if scale == 0.0:
             raise InvalidScenario(f"conveyor direction {direction.tolist()} has zero length")
-        direction = direction / norm
+        direction = direction / scale
+        direction = direction / float(np.linalg.norm(direction))
         if abs(direction[2]) > 1e-6:
             raise InvalidScenario(
                 f"conveyor direction {direction.tolist()} is not horizontal (z component "
                 f"{direction[2]:.3g}); the grasp pose assumes a level belt"
             )
-        speed = _finite(self.speed, "conveyor speed")
+        speed = bounded_real(self.speed, "conveyor speed", math.inf, "m/s")
         if speed <= 0:
             raise InvalidScenario(f"conveyor speed = {speed!r} m/s must be > 0")
-        s_min = _finite(self.s_min, "window s_min")
-        s_max = _finite(self.s_max, "window s_max")
+        if not SPEED_MIN <= speed <= SPEED_MAX:
+            raise InvalidScenario(
+                f"conveyor speed = {speed!r} m/s is out of bounds ({SPEED_MIN:g} to {SPEED_MAX:g} m/s)"
+            )
+        s_min = bounded_real(self.s_min, "window s_min", X_LIMIT, "m")
+        s_max = bounded_real(self.s_max, "window s_max", X_LIMIT, "m")
         if not s_min < s_max:
             raise InvalidScenario(f"tracking window [{s_min}, {s_max}] m is empty or inverted (need s_min < s_max)")
-        height = _finite(self.grasp_height, "grasp_height")
-        yaw = _finite(self.grasp_yaw, "grasp_yaw")
+        height = bounded_real(self.grasp_height, "grasp_height", H_LIMIT, "m")
+        yaw = bounded_real(self.grasp_yaw, "grasp_yaw", YAW_LIMIT, "rad")
         object.__setattr__(self, "origin", origin)
         object.__setattr__(self, "direction", direction)
         object.__setattr__(self, "speed", speed)
@@ -124,14 +176,17 @@ class Conveyor:
 
 @dataclass(frozen=True)
 class ConveyedObject:
-    """An object detected at belt coordinate ``s_detect`` [m] at time ``t_detect`` [s]."""
+    """An object detected at belt coordinate ``s_detect`` [m] at time ``t_detect`` [s].
+
+    ``|s_detect| <= X_LIMIT`` (1e4 m) and ``|t_detect| <= T_LIMIT`` (1e9 s), else InvalidScenario.
+    """
 
     s_detect: float
     t_detect: float = 0.0
 
     def __post_init__(self):
-        object.__setattr__(self, "s_detect", _finite(self.s_detect, "object s_detect"))
-        object.__setattr__(self, "t_detect", _finite(self.t_detect, "object t_detect"))
+        object.__setattr__(self, "s_detect", bounded_real(self.s_detect, "object s_detect", X_LIMIT, "m"))
+        object.__setattr__(self, "t_detect", bounded_real(self.t_detect, "object t_detect", T_LIMIT, "s"))
 
     def arrival_time(self, s: float, speed: float) -> float:
         """Time [s] at which the object reaches belt coordinate ``s`` [m] on a belt at ``speed`` [m/s]."""

@@ -7,6 +7,9 @@ inverse kinematics live in :mod:`intercept.models.ik`.
 from __future__ import annotations
 
 import json
+import os
+import sys
+import tempfile
 from pathlib import Path
 from typing import Sequence
 
@@ -30,11 +33,28 @@ def shipped_robots() -> tuple[str, ...]:
     return tuple(sorted(p.stem for p in ROBOTS_DIR.glob("*.json")))
 
 
-def _limit_vector(values, n: int, what: str, *, allow_inf: bool = False) -> np.ndarray:
+def _float_array(values, what: str, expected: str) -> np.ndarray:
+    """``values`` as a flat float array, else :class:`InvalidInput` naming ``what``."""
+    if isinstance(values, (str, bytes, dict)):
+        raise InvalidInput(f"{what} must be {expected}, got {type(values).__name__}: {_show(values)}")
     try:
-        arr = np.array(values, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInput(f"{what} must be a list of {n} numbers, got {values!r}") from exc
+        return np.array(values, dtype=float).reshape(-1)
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidInput(f"{what} must be {expected}, got {_show(values)}") from None
+
+
+def _show(v) -> str:
+    try:
+        text = repr(v)
+    except ValueError:  # an int beyond sys.get_int_max_str_digits()
+        text = f"<{type(v).__name__} too large to print>"
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _limit_vector(values, n: int, what: str, *, allow_inf: bool = False) -> np.ndarray:
+    if isinstance(values, (bool, np.bool_)):
+        raise InvalidInput(f"{what} must be a number or a list of {n} numbers, got {values!r}")
+    arr = _float_array(values, what, f"a number or a list of {n} numbers")
     if arr.size == 1:
         arr = np.full(n, float(arr[0]))
     if arr.size != n:
@@ -43,6 +63,37 @@ def _limit_vector(values, n: int, what: str, *, allow_inf: bool = False) -> np.n
         if np.isnan(v) or v <= 0 or (np.isinf(v) and not allow_inf):
             raise InvalidInput(f"{what}[{i}] = {float(v)!r} must be a positive finite number")
     return arr
+
+
+def _build_model_quietly(path: Path) -> pin.Model:
+    """``pinocchio.buildModelFromUrdf`` with the C-level stderr captured.
+
+    urdfdom prints its parse errors straight to file descriptor 2; they are caught here and put
+    into the exception's message (one line), or passed on to ``sys.stderr`` after a success.
+    """
+    sys.stderr.flush()
+    with tempfile.TemporaryFile(mode="w+b") as capture:
+        saved = os.dup(2)
+        try:
+            os.dup2(capture.fileno(), 2)
+            try:
+                model = pin.buildModelFromUrdf(str(path))
+                error = None
+            except Exception as exc:  # pinocchio raises plain RuntimeError/ValueError
+                model, error = None, exc
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        capture.seek(0)
+        noise = capture.read().decode("utf-8", "replace")
+    if error is not None:
+        said = " ".join(" ".join(part.split()) for part in (str(error), noise) if part.strip())
+        if len(said) > 300:
+            said = said[:297] + "..."
+        raise InvalidScenario(f"cannot parse URDF {str(path)!r}: {said or type(error).__name__}") from error
+    if noise.strip():
+        sys.stderr.write(noise)
+    return model
 
 
 class Robot:
@@ -71,6 +122,12 @@ class Robot:
         name: str | None = None,
         home: Sequence[float] | None = None,
     ):
+        if not isinstance(model, pin.Model):
+            raise InvalidInput(f"model must be a pinocchio.Model, got {type(model).__name__}: {_show(model)}")
+        if not isinstance(tool_frame, str):
+            raise InvalidInput(f"tool_frame must be a frame name (str), got {type(tool_frame).__name__}: {_show(tool_frame)}")
+        if name is not None and not isinstance(name, str):
+            raise InvalidInput(f"name must be a str or None, got {type(name).__name__}: {_show(name)}")
         if model.nq != model.nv:
             raise InvalidScenario(
                 f"robot model {model.name!r} has nq={model.nq} != nv={model.nv}: only revolute and "
@@ -88,12 +145,14 @@ class Robot:
         self.tool_frame_id = model.getFrameId(tool_frame)
         n = model.nq
         self.joint_names = tuple(model.names[1:])
-        lo = model.lowerPositionLimit if q_lower is None else np.asarray(q_lower, dtype=float)
-        hi = model.upperPositionLimit if q_upper is None else np.asarray(q_upper, dtype=float)
-        self.q_lower = np.array(lo, dtype=float).reshape(-1)
-        self.q_upper = np.array(hi, dtype=float).reshape(-1)
+        lo = model.lowerPositionLimit if q_lower is None else q_lower
+        hi = model.upperPositionLimit if q_upper is None else q_upper
+        self.q_lower = _float_array(lo, "q_lower", f"a list of {n} joint positions")
+        self.q_upper = _float_array(hi, "q_upper", f"a list of {n} joint positions")
         if self.q_lower.size != n or self.q_upper.size != n:
-            raise InvalidInput(f"joint position limits must have {n} entries")
+            raise InvalidInput(
+                f"joint position limits must have {n} entries, got q_lower {self.q_lower.size}, q_upper {self.q_upper.size}"
+            )
         for i in range(n):
             if not (np.isfinite(self.q_lower[i]) and np.isfinite(self.q_upper[i]) and self.q_lower[i] < self.q_upper[i]):
                 raise InvalidInput(
@@ -109,14 +168,26 @@ class Robot:
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_urdf(cls, path: str | Path, tool_frame: str, *, a_max, v_max=None, j_max=None, name=None, home=None) -> "Robot":
-        """Load a robot from a URDF file (only its kinematic tree and limits are used)."""
-        path = Path(path)
+        """Load a robot from a URDF file (only its kinematic tree and limits are used).
+
+        Raises:
+            InvalidInput: ``path`` is not a path (str or os.PathLike), is empty, is a directory or
+                does not exist; bad limits.
+            InvalidScenario: the URDF cannot be parsed (urdfdom's own messages are in the
+                exception's message, not on stderr), or its joints are not supported.
+            UnknownName: ``tool_frame`` is not a frame of the model.
+        """
+        text = os.fspath(path) if isinstance(path, os.PathLike) else path
+        if not isinstance(text, str):
+            raise InvalidInput(f"URDF path must be a str or os.PathLike, got {type(path).__name__}: {_show(path)}")
+        if text == "":
+            raise InvalidInput("empty URDF path")
+        path = Path(text)
+        if path.is_dir():
+            raise InvalidInput(f"URDF path {str(path)!r} is a directory, not a URDF file")
         if not path.is_file():
             raise InvalidInput(f"URDF file {str(path)!r} does not exist")
-        try:
-            model = pin.buildModelFromUrdf(str(path))
-        except Exception as exc:  # pinocchio raises plain RuntimeError/ValueError
-            raise InvalidScenario(f"cannot parse URDF {str(path)!r}: {exc}") from exc
+        model = _build_model_quietly(path)
         return cls(model, tool_frame, a_max=a_max, v_max=v_max, j_max=j_max, name=name or path.stem, home=home)
 
     @classmethod
@@ -165,10 +236,7 @@ class Robot:
             InvalidInput: wrong length or non-finite entry.
             ConfigurationOutOfLimits: an entry outside the joint limits (names the joint).
         """
-        try:
-            arr = np.array(q, dtype=float).reshape(-1)
-        except (TypeError, ValueError) as exc:
-            raise InvalidInput(f"{what} must be a list of {self.nq} joint angles, got {q!r}") from exc
+        arr = _float_array(q, what, f"a list of {self.nq} joint angles")
         if arr.size != self.nq:
             raise InvalidInput(f"{what} has {arr.size} entries, robot {self.name!r} has {self.nq} joints")
         for i, v in enumerate(arr):

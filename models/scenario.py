@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +17,7 @@ import numpy as np
 from intercept.exceptions import InvalidInput, InvalidScenario, ScenarioFileError, UnknownName
 
 from .arrival import SWIVEL_DIRECTIONS, ArrivalModel, RobotArrival
-from .conveyor import ConveyedObject, Conveyor
+from .conveyor import T_LIMIT, ConveyedObject, Conveyor, bounded_real, show_value
 from .ik import GraspIK
 from .robot import Robot, shipped_robots
 from .timing import TIMING_LAWS, make_timing
@@ -31,17 +32,96 @@ def preset_names() -> tuple[str, ...]:
     return tuple(json.loads((SCENARIOS_DIR / "index.json").read_text())["presets"])
 
 
+#: Keys a scenario file may hold, per level (the README's schema); anything else is refused.
+TOP_KEYS = ("name", "description", "robot", "q0", "t_now", "conveyor", "object", "swivel", "timing", "start_velocity")
+CONVEYOR_KEYS = ("origin", "direction", "speed", "window", "grasp_height", "grasp_yaw")
+OBJECT_KEYS = ("s_detect", "t_detect")
+ROBOT_KEYS = ("urdf", "tool_frame", "acceleration_limits", "velocity_limits", "jerk_limits", "name")
+
+
+def _key(where: str, key: str) -> str:
+    return f"{where}.{key}" if where else key
+
+
+_show = show_value
+
+
+def _check_keys(d: dict, allowed: tuple, where: str) -> None:
+    """Refuse keys outside ``allowed`` (typos would otherwise be ignored silently)."""
+    for k in d:
+        if k not in allowed:
+            place = f"in {where}" if where else "at the top level"
+            raise ScenarioFileError(f"unknown key {k!r} {place} of the scenario; allowed: {', '.join(allowed)}")
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
+
+def _number(v: Any, name: str) -> float:
+    """A JSON number as a float (not a boolean, not a string), else :class:`ScenarioFileError`."""
+    if not _is_number(v):
+        raise ScenarioFileError(f"key {name} has the wrong type ({type(v).__name__}): {_show(v)}; expected a number")
+    try:
+        return float(v)
+    except OverflowError:
+        raise ScenarioFileError(f"key {name} = {_show(v)} is too large to be a number of this scenario") from None
+
+
+def _time(value: Any, what: str) -> float:
+    """A clock time [s]: a real number (not a boolean), finite, within +-T_LIMIT."""
+    return bounded_real(value, what, T_LIMIT, "s", error=InvalidScenario)
+
+
+def _no_duplicates(pairs: list) -> dict:
+    """``object_pairs_hook`` refusing a key given twice in one object (JSON would keep the last)."""
+    d: dict = {}
+    for k, v in pairs:
+        if k in d:
+            raise ScenarioFileError(f"key {k!r} appears twice in one object of the scenario file")
+        d[k] = v
+    return d
+
+
 def _get(d: dict, key: str, where: str, types=None, default: Any = ...):
     if not isinstance(d, dict):
-        raise ScenarioFileError(f"{where} must be a JSON object, got {type(d).__name__}")
+        raise ScenarioFileError(f"{where or 'the scenario'} must be a JSON object, got {type(d).__name__}")
     if key not in d:
         if default is ...:
-            raise ScenarioFileError(f"missing key {where + '.' if where else ''}{key}")
+            raise ScenarioFileError(f"missing key {_key(where, key)}")
         return default
     v = d[key]
     if types is not None and not isinstance(v, types) or isinstance(v, bool) and types in ((int, float), float):
-        raise ScenarioFileError(f"key {where + '.' if where else ''}{key} has the wrong type ({type(v).__name__}): {v!r}")
+        raise ScenarioFileError(f"key {_key(where, key)} has the wrong type ({type(v).__name__}): {_show(v)}")
     return v
+
+
+def _get_number(d: dict, key: str, where: str, default: Any = ...) -> Any:
+    v = _get(d, key, where, None, default)
+    return v if key not in d else _number(v, _key(where, key))
+
+
+def _get_vector(d: dict, key: str, where: str, n: int | None = None, default: Any = ...) -> Any:
+    """A flat JSON list of numbers (of length ``n`` if given) as a list of floats."""
+    v = _get(d, key, where, None, default)
+    if key not in d:
+        return v
+    name = _key(where, key)
+    if not isinstance(v, (list, tuple)):
+        raise ScenarioFileError(f"key {name} has the wrong type ({type(v).__name__}): {_show(v)}; expected a list of numbers")
+    if n is not None and len(v) != n:
+        raise ScenarioFileError(f"key {name} must be a list of {n} numbers, got {len(v)}: {_show(v)}")
+    return [_number(x, f"{name}[{i}]") for i, x in enumerate(v)]
+
+
+def _get_limits(d: dict, key: str, where: str, default: Any = ...) -> Any:
+    """Joint limits: one number for every joint, or a flat list of numbers."""
+    v = _get(d, key, where, None, default)
+    if key not in d:
+        return v
+    if isinstance(v, (list, tuple)):
+        return _get_vector(d, key, where)
+    return _number(v, _key(where, key))
 
 
 class Scenario:
@@ -76,26 +156,33 @@ class Scenario:
     ):
         if not isinstance(robot, Robot):
             raise InvalidScenario(f"robot must be a Robot, got {type(robot).__name__}")
+        if not isinstance(conveyor, Conveyor):
+            raise InvalidScenario(f"conveyor must be a Conveyor, got {type(conveyor).__name__}: {_show(conveyor)}")
+        if not isinstance(obj, ConveyedObject):
+            raise InvalidScenario(f"obj must be a ConveyedObject, got {type(obj).__name__}: {_show(obj)}")
+        for label, text in (("name", name), ("description", description)):
+            if not isinstance(text, str):
+                raise InvalidScenario(f"{label} must be a str, got {type(text).__name__}: {_show(text)}")
         self.robot = robot
         self.conveyor = conveyor
         self.obj = obj
         q0 = robot.check_configuration(q0, what="q0")
         q0.setflags(write=False)
         self.q0 = q0
-        try:
-            self.t_now = float(t_now)
-        except (TypeError, ValueError) as exc:
-            raise InvalidScenario(f"t_now must be a number, got {t_now!r}") from exc
-        if not math.isfinite(self.t_now):
-            raise InvalidScenario(f"t_now = {t_now!r} must be finite")
-        if swivel not in SWIVEL_DIRECTIONS:
-            raise InvalidScenario(f"swivel = {swivel!r}; expected one of {', '.join(SWIVEL_DIRECTIONS)}")
+        self.t_now = _time(t_now, "t_now")
+        if not isinstance(swivel, str) or swivel not in SWIVEL_DIRECTIONS:
+            raise InvalidScenario(f"swivel = {_show(swivel)}; expected one of {', '.join(SWIVEL_DIRECTIONS)}")
         self.swivel = swivel
-        if timing not in TIMING_LAWS:
-            raise UnknownName("timing law", timing, TIMING_LAWS)
+        if not isinstance(timing, str) or timing not in TIMING_LAWS:
+            raise UnknownName("timing law", timing if isinstance(timing, str) else _show(timing), TIMING_LAWS)
         self.timing = timing
         if v0 is not None:
-            v0 = np.array(v0, dtype=float).reshape(-1)
+            if isinstance(v0, (str, bytes)):
+                raise InvalidScenario(f"start_velocity must be {robot.nq} numbers in rad/s, got {_show(v0)}")
+            try:
+                v0 = np.array(v0, dtype=float).reshape(-1)
+            except (TypeError, ValueError, OverflowError):
+                raise InvalidScenario(f"start_velocity must be {robot.nq} numbers in rad/s, got {_show(v0)}") from None
             if v0.size != robot.nq or not np.all(np.isfinite(v0)):
                 raise InvalidScenario(f"start_velocity must be {robot.nq} finite numbers, got {v0.tolist()}")
             if np.any(np.abs(v0) > robot.v_max):
@@ -178,66 +265,107 @@ class Scenario:
     @classmethod
     def from_file(cls, path: str | Path) -> "Scenario":
         """Load a scenario from a JSON file (schema in the README). Relative URDF paths are
-        resolved against the file's folder."""
+        resolved against the file's folder.
+
+        Raises:
+            InvalidInput: ``path`` is not a path (str or os.PathLike).
+            ScenarioFileError: the file cannot be read, is not UTF-8 JSON, or breaks the schema
+                (unknown, missing or mistyped key: the message names it).
+        """
+        if isinstance(path, bytes) or not isinstance(path, (str, os.PathLike)):
+            raise InvalidInput(f"scenario path must be a str or os.PathLike, got {type(path).__name__}: {path!r}")
+        if str(path) == "":
+            raise InvalidInput("empty scenario path")
         path = Path(path)
+        where = str(path)
+        if path.is_dir():
+            raise ScenarioFileError(f"scenario file {where!r} is a directory, not a JSON file")
         try:
-            text = path.read_text()
+            raw = path.read_bytes()
         except OSError as exc:
-            raise ScenarioFileError(f"cannot read scenario file {str(path)!r}: {exc.strerror}") from exc
+            raise ScenarioFileError(f"cannot read scenario file {where!r}: {exc.strerror or exc}") from exc
         try:
-            data = json.loads(text)
+            text = raw.decode("utf-8-sig")
+        except UnicodeDecodeError as exc:
+            raise ScenarioFileError(
+                f"scenario file {where!r} is not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start}); "
+                "scenario files are UTF-8 JSON"
+            ) from None
+        try:
+            data = json.loads(text, object_pairs_hook=_no_duplicates)
+        except ScenarioFileError:
+            raise
         except json.JSONDecodeError as exc:
-            raise ScenarioFileError(f"scenario file {str(path)!r} is not valid JSON: {exc.msg} at line {exc.lineno}") from exc
+            raise ScenarioFileError(f"scenario file {where!r} is not valid JSON: {exc.msg} at line {exc.lineno}") from None
+        except RecursionError:
+            raise ScenarioFileError(f"scenario file {where!r} is nested too deeply to be a scenario") from None
+        except ValueError as exc:  # e.g. an integer with more digits than Python converts
+            raise ScenarioFileError(f"scenario file {where!r} is not usable JSON: {str(exc).splitlines()[0]}") from None
         return cls.from_dict(data, base_dir=path.parent, default_name=path.stem)
 
     @classmethod
     def from_dict(cls, data: dict, *, base_dir: str | Path | None = None, default_name: str = "custom") -> "Scenario":
-        """Build a scenario from a dict with the JSON file's schema."""
+        """Build a scenario from a dict with the JSON file's schema.
+
+        The schema is applied strictly: unknown keys at any level are refused, numbers must be
+        numbers (not booleans or strings) and vectors flat lists of numbers of the right length.
+
+        Raises:
+            ScenarioFileError: a key is unknown, missing or mistyped (the message names it).
+            InvalidScenario, UnknownName: the values are inconsistent (named in the message).
+        """
         if not isinstance(data, dict):
             raise ScenarioFileError(f"a scenario must be a JSON object, got {type(data).__name__}")
-        num = (int, float)
+        _check_keys(data, TOP_KEYS, "")
         robot_spec = _get(data, "robot", "", (str, dict))
         if isinstance(robot_spec, str):
             if robot_spec not in shipped_robots():
                 raise UnknownName("robot", robot_spec, shipped_robots())
             robot = Robot.preset(robot_spec)
         else:
-            urdf = Path(_get(robot_spec, "urdf", "robot", str))
+            _check_keys(robot_spec, ROBOT_KEYS, "robot")
+            urdf_text = _get(robot_spec, "urdf", "robot", str)
+            if urdf_text == "":
+                raise ScenarioFileError("key robot.urdf is an empty URDF path")
+            urdf = Path(urdf_text)
             if not urdf.is_absolute() and base_dir is not None:
                 urdf = Path(base_dir) / urdf
             robot = Robot.from_urdf(
                 urdf,
                 _get(robot_spec, "tool_frame", "robot", str),
-                a_max=_get(robot_spec, "acceleration_limits", "robot", (list, int, float)),
-                v_max=_get(robot_spec, "velocity_limits", "robot", (list, int, float), None),
-                j_max=_get(robot_spec, "jerk_limits", "robot", (list, int, float), None),
+                a_max=_get_limits(robot_spec, "acceleration_limits", "robot"),
+                v_max=_get_limits(robot_spec, "velocity_limits", "robot", None),
+                j_max=_get_limits(robot_spec, "jerk_limits", "robot", None),
                 name=_get(robot_spec, "name", "robot", str, None),
             )
         conv = _get(data, "conveyor", "", dict)
+        _check_keys(conv, CONVEYOR_KEYS, "conveyor")
         window = _get(conv, "window", "conveyor", list)
-        if len(window) != 2 or not all(isinstance(w, num) and not isinstance(w, bool) for w in window):
-            raise ScenarioFileError(f"key conveyor.window must be [s_min, s_max] in m, got {window!r}")
+        if len(window) != 2:
+            raise ScenarioFileError(f"key conveyor.window must be [s_min, s_max] in m, got {_show(window)}")
+        window = _get_vector(conv, "window", "conveyor", 2)
         conveyor = Conveyor(
-            origin=_get(conv, "origin", "conveyor", list),
-            direction=_get(conv, "direction", "conveyor", list),
-            speed=_get(conv, "speed", "conveyor", num),
+            origin=_get_vector(conv, "origin", "conveyor", 3),
+            direction=_get_vector(conv, "direction", "conveyor", 3),
+            speed=_get_number(conv, "speed", "conveyor"),
             s_min=window[0],
             s_max=window[1],
-            grasp_height=_get(conv, "grasp_height", "conveyor", num, 0.0),
-            grasp_yaw=_get(conv, "grasp_yaw", "conveyor", num, 0.0),
+            grasp_height=_get_number(conv, "grasp_height", "conveyor", 0.0),
+            grasp_yaw=_get_number(conv, "grasp_yaw", "conveyor", 0.0),
         )
         ob = _get(data, "object", "", dict)
-        obj = ConveyedObject(_get(ob, "s_detect", "object", num), _get(ob, "t_detect", "object", num, 0.0))
-        q0 = _get(data, "q0", "", list)
+        _check_keys(ob, OBJECT_KEYS, "object")
+        obj = ConveyedObject(_get_number(ob, "s_detect", "object"), _get_number(ob, "t_detect", "object", 0.0))
+        q0 = _get_vector(data, "q0", "")
         return cls(
             robot,
             conveyor,
             obj,
             q0,
-            t_now=_get(data, "t_now", "", num, 0.0),
+            t_now=_get_number(data, "t_now", "", 0.0),
             swivel=_get(data, "swivel", "", str, "any"),
             timing=_get(data, "timing", "", str, "trapezoid"),
-            v0=_get(data, "start_velocity", "", list, None),
+            v0=_get_vector(data, "start_velocity", "", None, None),
             name=_get(data, "name", "", str, default_name),
             description=_get(data, "description", "", str, ""),
         )

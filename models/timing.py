@@ -54,9 +54,42 @@ def _fmt_index(name: str, index: tuple[int, ...]) -> str:
     return f"{name}[{', '.join(map(str, index))}]" if index else name
 
 
+def _as_floats(name: str, value: Any, *, ndmin: int = 0, copy: bool = False) -> np.ndarray:
+    """``value`` as a float array, or :class:`InvalidInput` naming ``name`` if it is not numbers
+    (strings, ragged nesting, None entries, integers too large for a float)."""
+    if isinstance(value, (str, bytes)):
+        raise InvalidInput(f"{name} must be numbers, got {type(value).__name__}: {_brief(value)}")
+    try:
+        if copy or ndmin:
+            return np.array(value, dtype=float, ndmin=ndmin)
+        return np.asarray(value, dtype=float)
+    except OverflowError:
+        raise InvalidInput(f"{name} holds a number too large for a float: {_brief(value)}") from None
+    except (TypeError, ValueError):
+        raise InvalidInput(f"{name} must be numbers, got {_brief(value)}") from None
+
+
+def _brief(value: Any) -> str:
+    """A short repr for a message (integers too long to print are summarised)."""
+    try:
+        text = repr(value)
+    except ValueError:  # an int beyond sys.get_int_max_str_digits()
+        text = f"<{type(value).__name__} too large to print>"
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _broadcast(*named: "tuple[str, np.ndarray]") -> None:
+    """:class:`InvalidInput` if the arrays do not broadcast together (names and shapes given)."""
+    try:
+        np.broadcast_shapes(*(arr.shape for _, arr in named))
+    except ValueError:
+        shapes = ", ".join(f"{name} {arr.shape}" for name, arr in named)
+        raise InvalidInput(f"shapes do not broadcast together: {shapes}") from None
+
+
 def _positive_finite(name: str, value: Any) -> np.ndarray:
     """``value`` as a float array, every entry > 0 and finite, else :class:`InvalidInput`."""
-    arr = np.asarray(value, dtype=float)
+    arr = _as_floats(name, value)
     bad = ~(np.isfinite(arr) & (arr > 0.0))
     if bad.any():
         idx = _first_bad(bad) if arr.ndim else ()
@@ -67,7 +100,7 @@ def _positive_finite(name: str, value: Any) -> np.ndarray:
 
 
 def _finite(name: str, value: Any) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
+    arr = _as_floats(name, value)
     bad = ~np.isfinite(arr)
     if bad.any():
         idx = _first_bad(bad) if arr.ndim else ()
@@ -118,6 +151,7 @@ def trapezoid_time(distance: Any, v_max: Any, a_max: Any) -> "np.ndarray | float
     d = _finite("distance", distance)
     v = _positive_finite("v_max", v_max)
     a = _positive_finite("a_max", a_max)
+    _broadcast(("distance", d), ("v_max", v), ("a_max", a))
     return _as_float_or_array(_trapezoid_time(d, v, a))
 
 
@@ -149,6 +183,7 @@ def trapezoid_reach(T: Any, v_max: Any, a_max: Any) -> "np.ndarray | float":
         raise InvalidInput(f"{_fmt_index('T', idx)} = {float(t[idx])!r} s must be >= 0")
     v = _positive_finite("v_max", v_max)
     a = _positive_finite("a_max", a_max)
+    _broadcast(("T", t), ("v_max", v), ("a_max", a))
     return _as_float_or_array(np.where(t * a <= 2.0 * v, 0.25 * a * t * t, v * t - v * v / a))
 
 
@@ -213,8 +248,8 @@ class TimingLaw(ABC):
             InvalidInput: a limit is not positive (and finite for ``v_max``/``a_max``), or the
                 lengths differ, or there are no joints.
         """
-        v = np.array(v_max, dtype=float, ndmin=1)
-        a = np.array(a_max, dtype=float, ndmin=1)
+        v = _as_floats("v_max", v_max, ndmin=1)
+        a = _as_floats("a_max", a_max, ndmin=1)
         if v.ndim != 1 or v.size == 0:
             raise InvalidInput(f"v_max must be a non-empty 1-D sequence, got shape {v.shape}")
         if a.shape != v.shape:
@@ -226,7 +261,7 @@ class TimingLaw(ABC):
         if j_max is None:
             j = np.full(v.shape, np.inf)
         else:
-            j = np.array(j_max, dtype=float)
+            j = _as_floats("j_max", j_max, copy=True)
             if j.ndim == 0:
                 j = np.full(v.shape, float(j))
             if j.shape != v.shape:
@@ -258,7 +293,10 @@ class TimingLaw(ABC):
 
     def _check_q(self, name: str, q: Any) -> np.ndarray:
         """``q`` as a float array of shape ``(n,)`` with finite entries, else InvalidInput."""
-        arr = np.asarray(q, dtype=float)
+        try:
+            arr = np.asarray(q, dtype=float)  # the hot path: no extra call
+        except (TypeError, ValueError, OverflowError):
+            arr = _as_floats(name, q)  # raises, naming q
         if arr.shape != self.v_max.shape:
             raise InvalidInput(
                 f"{name} has shape {arr.shape}, expected ({self.n_joints},) for this "
@@ -416,9 +454,10 @@ class RuckigTiming(TimingLaw):
         try:
             result = self._otg.calculate(inp, trajectory)
         except self._ruckig.RuckigError as exc:
+            said = " ".join(str(exc).split())  # ruckig's message spans lines; keep one
             raise InterceptError(
-                f"ruckig failed ({str(exc).strip()}) for q_from={q0.tolist()}, "
-                f"q_to={q1.tolist()}, v_from={v0}"
+                f"ruckig failed ({said[:200]}{'...' if len(said) > 200 else ''}) for "
+                f"q_from={q0.tolist()}, q_to={q1.tolist()}, v_from={v0}"
             ) from exc
         if result not in (self._ruckig.Result.Working, self._ruckig.Result.Finished):
             raise InterceptError(

@@ -31,14 +31,25 @@ Refine = Callable[["Evaluator", float, float, float, float, float],
 # ----------------------------------------------------------------------------- validation
 
 
+def _brief(value: object) -> str:
+    """A short repr for a message (integers too long to print are summarised)."""
+    try:
+        text = repr(value)
+    except ValueError:  # an int beyond sys.get_int_max_str_digits()
+        text = f"<{type(value).__name__} too large to print>"
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
 def check_real(name: str, value: object, *, finite: bool = True) -> float:
     """``float(value)``, or :class:`InvalidInput` naming ``name`` if it is not a real number."""
     if isinstance(value, (bool, str, bytes)):
-        raise InvalidInput(f"{name} must be a real number, got {value!r}")
+        raise InvalidInput(f"{name} must be a real number, got {_brief(value)}")
     try:
         out = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise InvalidInput(f"{name} must be a real number, got {value!r}") from None
+        raise InvalidInput(f"{name} must be a real number, got {_brief(value)}") from None
+    except OverflowError:
+        raise InvalidInput(f"{name} = {_brief(value)} is too large for a float") from None
     if math.isnan(out) or (finite and math.isinf(out)):
         raise InvalidInput(f"{name} must be finite, got {value!r}")
     return out
@@ -53,6 +64,13 @@ def check_common(t_r: object, c1: object, c2: object, lo: object, hi: object, to
     lof, hif = check_real("lo", lo), check_real("hi", hi)
     if not lof < hif:
         raise InvalidInput(f"need lo < hi, got lo={lof!r}, hi={hif!r}")
+    if not math.isfinite(hif - lof):
+        raise InvalidInput(
+            f"bracket [lo, hi] = [{lof!r}, {hif!r}] is too wide: hi - lo overflows a float")
+    for name, x in (("lo", lof), ("hi", hif)):
+        if not math.isfinite(c1f * x + c2f):
+            raise InvalidInput(
+                f"t_o({name}) = c1 * {name} + c2 = {c1f!r} * {x!r} + {c2f!r} overflows a float")
     tolf = check_real("tol", tol)
     if tolf <= 0.0:
         raise InvalidInput(f"tol must be > 0 (a time in [s]), got {tolf!r}")
@@ -107,8 +125,8 @@ class Evaluator:
         raw = self._t_r(x)
         try:
             value = float(raw)
-        except (TypeError, ValueError):
-            raise InvalidInput(f"t_r({x!r}) returned {raw!r}, not a time in [s]") from None
+        except (TypeError, ValueError, OverflowError):
+            raise InvalidInput(f"t_r({x!r}) returned {_brief(raw)}, not a time in [s]") from None
         if math.isnan(value):
             raise InvalidInput(
                 f"t_r({x!r}) returned nan; t_r must return a time in [s], or +inf where x "

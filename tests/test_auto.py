@@ -182,3 +182,14 @@ def test_assess_rejects_non_scenarios():
         __import__("intercept").assess("front-center", 0.1)
     with pytest.raises(InvalidInput, match="must be a number"):
         __import__("intercept").assess(preset("front-center"), "0.1")
+
+
+def test_cli_compare_on_a_ruckig_scenario(tmp_path):
+    d = preset("front-center").to_dict()
+    d["timing"] = "ruckig"
+    f = tmp_path / "rk.json"
+    f.write_text(json.dumps(d))
+    r = _cli("compare", "--scenario", str(f), "--json")
+    assert r.returncode == 0, r.stderr
+    rows = json.loads(r.stdout)["rows"]
+    assert [row["method"].split()[0] for row in rows] == ["improved", "bisection", "auto"]
