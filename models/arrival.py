@@ -102,37 +102,47 @@ class ArrivalModel:
         self.timing, self.swivel, self.v0 = timing, swivel, v0
         self.evaluations = 0
         self._cache: dict[float, RobotArrival] = {}
+        self._lo = [float(x) for x in robot.q_lower]
+        self._hi = [float(x) for x in robot.q_upper]
+        self._q0 = [float(x) for x in self.q0]
 
     def joint_target(self, q_branch: np.ndarray, swivel: str | None = None) -> list[tuple[str, np.ndarray]]:
         """Admissible joint targets for a branch IK solution, one per allowed swivel direction.
 
         Returns a list of ``(direction, q_target)``, empty if some joint has no representative
-        within its limits (or none in the allowed direction for the base).
+        within its limits (or none in the allowed direction for the base). Scalar arithmetic:
+        this runs once per t_r evaluation.
         """
         swivel = self.swivel if swivel is None else swivel
-        robot, q0 = self.robot, self.q0
-        target = np.empty_like(q_branch)
-        for j in range(1, robot.nq):
-            reps = _representatives(q_branch[j], robot.q_lower[j], robot.q_upper[j])
-            if reps.size == 0:
+        lo, hi, q0 = self._lo, self._hi, self._q0
+        target = [0.0] * len(q0)
+        for j in range(1, len(q0)):
+            v = float(q_branch[j])
+            k_lo = math.ceil((lo[j] - v) / TWO_PI - 1e-12)
+            k_hi = math.floor((hi[j] - v) / TWO_PI + 1e-12)
+            if k_lo > k_hi:
                 return []
-            target[j] = reps[np.argmin(np.abs(reps - q0[j]))]
-        reps = _representatives(q_branch[0], robot.q_lower[0], robot.q_upper[0])
-        if reps.size == 0:
+            k = min(max(round((q0[j] - v) / TWO_PI), k_lo), k_hi)  # nearest to the start angle
+            target[j] = v + TWO_PI * k
+        v = float(q_branch[0])
+        k_lo = math.ceil((lo[0] - v) / TWO_PI - 1e-12)
+        k_hi = math.floor((hi[0] - v) / TWO_PI + 1e-12)
+        if k_lo > k_hi:
             return []
-        sign = robot.base_axis_sign  # +1: angle grows ccw seen from above
-        delta = (reps - q0[0]) * sign  # > 0: ccw
+        # Nearest representative at or above / at or below the start angle.
+        k_up = max(math.ceil((q0[0] - 1e-12 - v) / TWO_PI), k_lo)
+        k_down = min(math.floor((q0[0] + 1e-12 - v) / TWO_PI), k_hi)
+        up = v + TWO_PI * k_up if k_up <= k_hi else None
+        down = v + TWO_PI * k_down if k_down >= k_lo else None
+        # +1: the base angle grows counter-clockwise seen from above.
+        ccw, cw = (up, down) if self.robot.base_axis_sign > 0 else (down, up)
         out = []
-        ccw = reps[delta >= -1e-12]
-        cw = reps[delta <= 1e-12]
-        if swivel in ("any", "ccw") and ccw.size:
-            t = target.copy()
-            t[0] = ccw[np.argmin(np.abs(ccw - q0[0]))]
-            out.append(("ccw", t))
-        if swivel in ("any", "cw") and cw.size:
-            t = target.copy()
-            t[0] = cw[np.argmin(np.abs(cw - q0[0]))]
-            out.append(("cw", t))
+        if swivel in ("any", "ccw") and ccw is not None:
+            target[0] = ccw
+            out.append(("ccw", np.array(target)))
+        if swivel in ("any", "cw") and cw is not None:
+            target[0] = cw
+            out.append(("cw", np.array(target)))
         return out
 
     def _target_and_time(self, q_branch: np.ndarray) -> tuple[np.ndarray | None, float]:
