@@ -23,13 +23,18 @@ METHODS = SEARCH_METHODS + ("casadi", "auto")
 MAX_TOL = 0.1  # [s]: beyond this "on time" would no longer mean arriving together
 
 
-def _check_tol(tol) -> float:
-    if isinstance(tol, (bool, bytes, str)):
-        raise InvalidInput(f"tol must be a number in s, got {tol!r}")
+def _number(value, what: str) -> float:
+    """``value`` as a float, or InvalidInput naming it (no bools, strings or overflowing ints)."""
+    if isinstance(value, (bool, bytes, str)):
+        raise InvalidInput(f"{what} must be a number, got {value!r}")
     try:
-        t = float(tol)
+        return float(value)
     except (TypeError, ValueError, OverflowError) as exc:
-        raise InvalidInput(f"tol must be a number in s, got {tol!r}") from exc
+        raise InvalidInput(f"{what} must be a number, got {value!r}") from exc
+
+
+def _check_tol(tol) -> float:
+    t = _number(tol, "tol in s")
     if not (t > 0 and math.isfinite(t)):
         raise InvalidInput(f"tol = {tol!r} s must be a positive finite number")
     if t > MAX_TOL:
@@ -386,12 +391,7 @@ def assess(scenario: Scenario, s: float, tol: float = 1e-4) -> PointAssessment:
     if not isinstance(scenario, Scenario):
         raise InvalidInput(f"assess() needs a Scenario, got {type(scenario).__name__}")
     tol = _check_tol(tol)
-    if isinstance(s, (bool, str, bytes)):
-        raise InvalidInput(f"belt coordinate s must be a number in m, got {s!r}")
-    try:
-        s = float(s)
-    except (TypeError, ValueError, OverflowError) as exc:
-        raise InvalidInput(f"belt coordinate s must be a number in m, got {s!r}") from exc
+    s = _number(s, "belt coordinate s in m")
     if not math.isfinite(s):
         raise InvalidInput(f"belt coordinate s = {s!r} must be finite")
     arr = scenario.robot_arrival(s)
