@@ -64,23 +64,27 @@ def search_window(scenario: Scenario) -> tuple[tuple[float, float] | None, str]:
     return (lo, hi), ""
 
 
-def _solution_at(scenario: Scenario, s: float, mode: Mode, *, method, evaluations, iterations, t0, window, message, details) -> Solution:
-    arr = scenario.robot_arrival(s)
+def _solution_at(scenario: Scenario, s: float, mode: Mode, *, method, evaluations, iterations, t0, window, message, details,
+                 q=None, catch_time=None, robot_arrival=None, swivel=None) -> Solution:
+    """An INTERCEPT solution at belt coordinate ``s``; the joint target, catch time, robot
+    arrival and swivel default to the scenario's own t_r at ``s`` (an NLP passes its own)."""
+    arr = scenario.robot_arrival(s) if q is None or robot_arrival is None else None
     t_o = scenario.object_arrival_time(s)
-    q = arr.q.copy()
+    q = np.array(arr.q if q is None else q, dtype=float)
     q.setflags(write=False)
     pos = scenario.robot.tool_position(q)
     pos.setflags(write=False)
+    t_r = arr.time if robot_arrival is None else robot_arrival
     return Solution(
         status=Status.INTERCEPT,
         mode=mode,
         s=float(s),
-        catch_time=max(arr.time, t_o),
+        catch_time=max(t_r, t_o) if catch_time is None else catch_time,
         position=pos,
         q=q,
-        robot_arrival=arr.time,
+        robot_arrival=t_r,
         object_arrival=t_o,
-        swivel=arr.swivel,
+        swivel=arr.swivel if swivel is None else swivel,
         evaluations=evaluations,
         method=method,
         solve_time_s=time.perf_counter() - t0,
@@ -279,28 +283,12 @@ def _plan_nlp(scenario: Scenario, tol: float, t0: float, *, formulation, solver,
         # report a catch the scenario's own timing says the robot is late for.
         return _no_solution(method, t0, window, f"the NLP's catch at s = {s_c:.6g} m is not admissible under the scenario's "
                             f"t_r ({t_r:.6g} s > catch time {float(res.catch_time):.6g} s)", evaluations, res.iterations, details)
-    q = np.array(res.q_f, dtype=float)
-    q.setflags(write=False)
-    pos = scenario.robot.tool_position(q)
-    pos.setflags(write=False)
     waiting = window is not None and abs(s_c - window[0]) < 1e-6 and t_r < t_o - tol
-    return Solution(
-        status=Status.INTERCEPT,
-        mode=Mode.WAITING if waiting else Mode.OPTIMAL,
-        s=s_c,
-        catch_time=float(res.catch_time),
-        position=pos,
-        q=q,
-        robot_arrival=t_r,
-        object_arrival=t_o,
-        swivel=res.swivel,
-        evaluations=evaluations,
-        method=method,
-        solve_time_s=time.perf_counter() - t0,
-        window=window,
-        iterations=res.iterations,
+    return _solution_at(
+        scenario, s_c, Mode.WAITING if waiting else Mode.OPTIMAL, method=method, evaluations=evaluations,
+        iterations=res.iterations, t0=t0, window=window, details=details,
         message=f"NLP ({res.formulation}, {res.solver}, {res.warm_start} start): {res.message}",
-        details=details,
+        q=res.q_f, catch_time=float(res.catch_time), robot_arrival=t_r, swivel=res.swivel,
     )
 
 
