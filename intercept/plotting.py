@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import math
 import operator
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -29,6 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from intercept.exceptions import InvalidInput, MissingDependency
+from intercept.models._checks import path_arg
 from intercept.models.scenario import Scenario
 from intercept.planner import plan
 from intercept.solution import Mode, Solution
@@ -606,12 +606,8 @@ def _output_path(path) -> Path:
     except ImportError as exc:  # pragma: no cover - depends on the environment
         raise MissingDependency(
             "plotting needs matplotlib: pip install 'conveyor-intercept[plot]'") from exc
-    text = os.fspath(path) if isinstance(path, os.PathLike) else path
-    if not isinstance(text, str):
-        raise InvalidInput(f"plot path must be a str or os.PathLike, got {type(path).__name__}: {path!r:.80}")
-    if text == "":
-        raise InvalidInput("empty plot file name")
-    path = Path(text)
+    path = path_arg(path, "plot")
+    text = str(path)
     if path.is_dir():
         raise InvalidInput(f"cannot write the plot to {text!r}: it is a directory")
     if not path.parent.is_dir():

@@ -100,7 +100,6 @@ class ArrivalModel:
             raise InvalidInput(f"swivel = {swivel!r} needs a base joint about the vertical axis; robot {robot.name!r} has none")
         self.robot, self.ik, self.q0, self.t_now = robot, ik, np.asarray(q0, dtype=float), float(t_now)
         self.timing, self.swivel, self.v0 = timing, swivel, v0
-        self.evaluations = 0
         self._cache: dict[float, RobotArrival] = {}
         self._lo = [float(x) for x in robot.q_lower]
         self._hi = [float(x) for x in robot.q_upper]
@@ -218,7 +217,6 @@ class ArrivalModel:
         hit = self._cache.get(key)
         if hit is not None:
             return hit
-        self.evaluations += 1
         sol = self.ik.solve(s)
         if not sol.success:
             rec = RobotArrival(s, math.inf, math.inf, None, "none", "grasp pose unreachable on the start branch")

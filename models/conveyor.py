@@ -10,6 +10,8 @@ import pinocchio as pin
 
 from intercept.exceptions import InvalidScenario
 
+from ._checks import float_vector, show_value
+
 __all__ = ["Conveyor", "ConveyedObject", "X_LIMIT", "H_LIMIT", "SPEED_MIN", "SPEED_MAX", "T_LIMIT", "YAW_LIMIT"]
 
 
@@ -22,21 +24,6 @@ SPEED_MIN = 1e-6
 SPEED_MAX = 1e3
 T_LIMIT = 1e9
 YAW_LIMIT = 1e3
-
-
-def show_value(v) -> str:
-    """``repr(v)`` for a message, shortened for integers too long to read and for long reprs."""
-    if isinstance(v, int) and not isinstance(v, bool) and abs(v) >= 10**20:
-        try:
-            digits = str(abs(v))
-        except ValueError:  # beyond sys.get_int_max_str_digits()
-            return "an integer too long to print"
-        return f"{'-' if v < 0 else ''}{digits[:3]}... ({len(digits)}-digit integer)"
-    try:
-        text = repr(v)
-    except ValueError:
-        return f"<{type(v).__name__} too large to print>"
-    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def bounded_real(value, what: str, limit: float, unit: str, *, error=InvalidScenario) -> float:
@@ -58,12 +45,7 @@ def bounded_real(value, what: str, limit: float, unit: str, *, error=InvalidScen
 
 
 def _vec3(value, what: str, limit: float) -> np.ndarray:
-    if isinstance(value, (str, bytes)):
-        raise InvalidScenario(f"{what} must be 3 numbers, got {show_value(value)}")
-    try:
-        arr = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError, OverflowError):
-        raise InvalidScenario(f"{what} must be 3 numbers, got {show_value(value)}") from None
+    arr = float_vector(value, what, "3 numbers", error=InvalidScenario)
     if arr.size != 3:
         raise InvalidScenario(f"{what} must be 3 finite numbers, got {show_value(value)}")
     for i, v in enumerate(arr.tolist()):

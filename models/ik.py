@@ -130,7 +130,6 @@ class GraspIK:
         self.step = float(step)
         self.tol = float(tol)
         self.max_branch_jump = float(max_branch_jump)
-        self.solves = 0  # number of query solves (not counting the table)
         self.annotations: dict = {}  # per-table caches of derived data (see ArrivalModel.pieces)
         lo, hi = conveyor.s_min - margin, conveyor.s_max + margin
         s_start = min(max(conveyor.coordinate_of(robot.tool_position(self.q0)), lo), hi)
@@ -238,7 +237,6 @@ class GraspIK:
         seed = self.node(s)
         if seed is None:
             return IKSolution(s, None, False, math.inf, 0)
-        self.solves += 1
         q, ok, err, it = solve_pose(self.robot, self.conveyor.grasp_pose(s), seed, tol=self.tol)
         if not ok or np.max(np.abs(q - seed)) > self.max_branch_jump:
             return IKSolution(s, None, False, err, it)

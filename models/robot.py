@@ -23,6 +23,8 @@ from intercept.exceptions import (
     UnknownName,
 )
 
+from ._checks import float_vector, path_arg, show_value
+
 __all__ = ["Robot", "ROBOTS_DIR", "shipped_robots"]
 
 ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
@@ -33,28 +35,10 @@ def shipped_robots() -> tuple[str, ...]:
     return tuple(sorted(p.stem for p in ROBOTS_DIR.glob("*.json")))
 
 
-def _float_array(values, what: str, expected: str) -> np.ndarray:
-    """``values`` as a flat float array, else :class:`InvalidInput` naming ``what``."""
-    if isinstance(values, (str, bytes, dict)):
-        raise InvalidInput(f"{what} must be {expected}, got {type(values).__name__}: {_show(values)}")
-    try:
-        return np.array(values, dtype=float).reshape(-1)
-    except (TypeError, ValueError, OverflowError):
-        raise InvalidInput(f"{what} must be {expected}, got {_show(values)}") from None
-
-
-def _show(v) -> str:
-    try:
-        text = repr(v)
-    except ValueError:  # an int beyond sys.get_int_max_str_digits()
-        text = f"<{type(v).__name__} too large to print>"
-    return text if len(text) <= 80 else text[:77] + "..."
-
-
 def _limit_vector(values, n: int, what: str, *, allow_inf: bool = False) -> np.ndarray:
     if isinstance(values, (bool, np.bool_)):
         raise InvalidInput(f"{what} must be a number or a list of {n} numbers, got {values!r}")
-    arr = _float_array(values, what, f"a number or a list of {n} numbers")
+    arr = float_vector(values, what, f"a number or a list of {n} numbers")
     if arr.size == 1:
         arr = np.full(n, float(arr[0]))
     if arr.size != n:
@@ -123,11 +107,11 @@ class Robot:
         home: Sequence[float] | None = None,
     ):
         if not isinstance(model, pin.Model):
-            raise InvalidInput(f"model must be a pinocchio.Model, got {type(model).__name__}: {_show(model)}")
+            raise InvalidInput(f"model must be a pinocchio.Model, got {type(model).__name__}: {show_value(model)}")
         if not isinstance(tool_frame, str):
-            raise InvalidInput(f"tool_frame must be a frame name (str), got {type(tool_frame).__name__}: {_show(tool_frame)}")
+            raise InvalidInput(f"tool_frame must be a frame name (str), got {type(tool_frame).__name__}: {show_value(tool_frame)}")
         if name is not None and not isinstance(name, str):
-            raise InvalidInput(f"name must be a str or None, got {type(name).__name__}: {_show(name)}")
+            raise InvalidInput(f"name must be a str or None, got {type(name).__name__}: {show_value(name)}")
         if model.nq != model.nv:
             raise InvalidScenario(
                 f"robot model {model.name!r} has nq={model.nq} != nv={model.nv}: only revolute and "
@@ -147,8 +131,8 @@ class Robot:
         self.joint_names = tuple(model.names[1:])
         lo = model.lowerPositionLimit if q_lower is None else q_lower
         hi = model.upperPositionLimit if q_upper is None else q_upper
-        self.q_lower = _float_array(lo, "q_lower", f"a list of {n} joint positions")
-        self.q_upper = _float_array(hi, "q_upper", f"a list of {n} joint positions")
+        self.q_lower = float_vector(lo, "q_lower", f"a list of {n} joint positions")
+        self.q_upper = float_vector(hi, "q_upper", f"a list of {n} joint positions")
         if self.q_lower.size != n or self.q_upper.size != n:
             raise InvalidInput(
                 f"joint position limits must have {n} entries, got q_lower {self.q_lower.size}, q_upper {self.q_upper.size}"
@@ -177,12 +161,7 @@ class Robot:
                 exception's message, not on stderr), or its joints are not supported.
             UnknownName: ``tool_frame`` is not a frame of the model.
         """
-        text = os.fspath(path) if isinstance(path, os.PathLike) else path
-        if not isinstance(text, str):
-            raise InvalidInput(f"URDF path must be a str or os.PathLike, got {type(path).__name__}: {_show(path)}")
-        if text == "":
-            raise InvalidInput("empty URDF path")
-        path = Path(text)
+        path = path_arg(path, "URDF")
         if path.is_dir():
             raise InvalidInput(f"URDF path {str(path)!r} is a directory, not a URDF file")
         if not path.is_file():
@@ -236,7 +215,7 @@ class Robot:
             InvalidInput: wrong length or non-finite entry.
             ConfigurationOutOfLimits: an entry outside the joint limits (names the joint).
         """
-        arr = _float_array(q, what, f"a list of {self.nq} joint angles")
+        arr = float_vector(q, what, f"a list of {self.nq} joint angles")
         if arr.size != self.nq:
             raise InvalidInput(f"{what} has {arr.size} entries, robot {self.name!r} has {self.nq} joints")
         for i, v in enumerate(arr):

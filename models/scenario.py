@@ -7,8 +7,6 @@ Scenarios are described by JSON (schema in the README); the shipped presets are 
 from __future__ import annotations
 
 import json
-import math
-import os
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +15,8 @@ import numpy as np
 from intercept.exceptions import InvalidInput, InvalidScenario, ScenarioFileError, UnknownName
 
 from .arrival import SWIVEL_DIRECTIONS, ArrivalModel, RobotArrival
-from .conveyor import T_LIMIT, ConveyedObject, Conveyor, bounded_real, show_value
+from ._checks import float_vector, path_arg, show_value
+from .conveyor import T_LIMIT, ConveyedObject, Conveyor, bounded_real
 from .ik import GraspIK
 from .robot import Robot, shipped_robots
 from .timing import TIMING_LAWS, make_timing
@@ -43,9 +42,6 @@ def _key(where: str, key: str) -> str:
     return f"{where}.{key}" if where else key
 
 
-_show = show_value
-
-
 def _check_keys(d: dict, allowed: tuple, where: str) -> None:
     """Refuse keys outside ``allowed`` (typos would otherwise be ignored silently)."""
     for k in d:
@@ -61,11 +57,11 @@ def _is_number(v: Any) -> bool:
 def _number(v: Any, name: str) -> float:
     """A JSON number as a float (not a boolean, not a string), else :class:`ScenarioFileError`."""
     if not _is_number(v):
-        raise ScenarioFileError(f"key {name} has the wrong type ({type(v).__name__}): {_show(v)}; expected a number")
+        raise ScenarioFileError(f"key {name} has the wrong type ({type(v).__name__}): {show_value(v)}; expected a number")
     try:
         return float(v)
     except OverflowError:
-        raise ScenarioFileError(f"key {name} = {_show(v)} is too large to be a number of this scenario") from None
+        raise ScenarioFileError(f"key {name} = {show_value(v)} is too large to be a number of this scenario") from None
 
 
 def _time(value: Any, what: str) -> float:
@@ -92,7 +88,7 @@ def _get(d: dict, key: str, where: str, types=None, default: Any = ...):
         return default
     v = d[key]
     if types is not None and not isinstance(v, types) or isinstance(v, bool) and types in ((int, float), float):
-        raise ScenarioFileError(f"key {_key(where, key)} has the wrong type ({type(v).__name__}): {_show(v)}")
+        raise ScenarioFileError(f"key {_key(where, key)} has the wrong type ({type(v).__name__}): {show_value(v)}")
     return v
 
 
@@ -108,9 +104,9 @@ def _get_vector(d: dict, key: str, where: str, n: int | None = None, default: An
         return v
     name = _key(where, key)
     if not isinstance(v, (list, tuple)):
-        raise ScenarioFileError(f"key {name} has the wrong type ({type(v).__name__}): {_show(v)}; expected a list of numbers")
+        raise ScenarioFileError(f"key {name} has the wrong type ({type(v).__name__}): {show_value(v)}; expected a list of numbers")
     if n is not None and len(v) != n:
-        raise ScenarioFileError(f"key {name} must be a list of {n} numbers, got {len(v)}: {_show(v)}")
+        raise ScenarioFileError(f"key {name} must be a list of {n} numbers, got {len(v)}: {show_value(v)}")
     return [_number(x, f"{name}[{i}]") for i, x in enumerate(v)]
 
 
@@ -157,12 +153,12 @@ class Scenario:
         if not isinstance(robot, Robot):
             raise InvalidScenario(f"robot must be a Robot, got {type(robot).__name__}")
         if not isinstance(conveyor, Conveyor):
-            raise InvalidScenario(f"conveyor must be a Conveyor, got {type(conveyor).__name__}: {_show(conveyor)}")
+            raise InvalidScenario(f"conveyor must be a Conveyor, got {type(conveyor).__name__}: {show_value(conveyor)}")
         if not isinstance(obj, ConveyedObject):
-            raise InvalidScenario(f"obj must be a ConveyedObject, got {type(obj).__name__}: {_show(obj)}")
+            raise InvalidScenario(f"obj must be a ConveyedObject, got {type(obj).__name__}: {show_value(obj)}")
         for label, text in (("name", name), ("description", description)):
             if not isinstance(text, str):
-                raise InvalidScenario(f"{label} must be a str, got {type(text).__name__}: {_show(text)}")
+                raise InvalidScenario(f"{label} must be a str, got {type(text).__name__}: {show_value(text)}")
         self.robot = robot
         self.conveyor = conveyor
         self.obj = obj
@@ -171,18 +167,13 @@ class Scenario:
         self.q0 = q0
         self.t_now = _time(t_now, "t_now")
         if not isinstance(swivel, str) or swivel not in SWIVEL_DIRECTIONS:
-            raise InvalidScenario(f"swivel = {_show(swivel)}; expected one of {', '.join(SWIVEL_DIRECTIONS)}")
+            raise InvalidScenario(f"swivel = {show_value(swivel)}; expected one of {', '.join(SWIVEL_DIRECTIONS)}")
         self.swivel = swivel
         if not isinstance(timing, str) or timing not in TIMING_LAWS:
-            raise UnknownName("timing law", timing if isinstance(timing, str) else _show(timing), TIMING_LAWS)
+            raise UnknownName("timing law", timing if isinstance(timing, str) else show_value(timing), TIMING_LAWS)
         self.timing = timing
         if v0 is not None:
-            if isinstance(v0, (str, bytes)):
-                raise InvalidScenario(f"start_velocity must be {robot.nq} numbers in rad/s, got {_show(v0)}")
-            try:
-                v0 = np.array(v0, dtype=float).reshape(-1)
-            except (TypeError, ValueError, OverflowError):
-                raise InvalidScenario(f"start_velocity must be {robot.nq} numbers in rad/s, got {_show(v0)}") from None
+            v0 = float_vector(v0, "start_velocity", f"{robot.nq} numbers in rad/s", error=InvalidScenario)
             if v0.size != robot.nq or not np.all(np.isfinite(v0)):
                 raise InvalidScenario(f"start_velocity must be {robot.nq} finite numbers, got {v0.tolist()}")
             if np.any(np.abs(v0) > robot.v_max):
@@ -272,11 +263,7 @@ class Scenario:
             ScenarioFileError: the file cannot be read, is not UTF-8 JSON, or breaks the schema
                 (unknown, missing or mistyped key: the message names it).
         """
-        if isinstance(path, bytes) or not isinstance(path, (str, os.PathLike)):
-            raise InvalidInput(f"scenario path must be a str or os.PathLike, got {type(path).__name__}: {path!r}")
-        if str(path) == "":
-            raise InvalidInput("empty scenario path")
-        path = Path(path)
+        path = path_arg(path, "scenario")
         where = str(path)
         if path.is_dir():
             raise ScenarioFileError(f"scenario file {where!r} is a directory, not a JSON file")
@@ -342,7 +329,7 @@ class Scenario:
         _check_keys(conv, CONVEYOR_KEYS, "conveyor")
         window = _get(conv, "window", "conveyor", list)
         if len(window) != 2:
-            raise ScenarioFileError(f"key conveyor.window must be [s_min, s_max] in m, got {_show(window)}")
+            raise ScenarioFileError(f"key conveyor.window must be [s_min, s_max] in m, got {show_value(window)}")
         window = _get_vector(conv, "window", "conveyor", 2)
         conveyor = Conveyor(
             origin=_get_vector(conv, "origin", "conveyor", 3),
