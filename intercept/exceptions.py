@@ -16,6 +16,7 @@ __all__ = [
     "ConfigurationOutOfLimits",
     "SolverNotFound",
     "MissingDependency",
+    "IKModelMismatch",
 ]
 
 
@@ -77,3 +78,24 @@ class SolverNotFound(InterceptError):
 class MissingDependency(InterceptError, ImportError):
     """An optional dependency (e.g. matplotlib for plotting) is not installed; the message says
     which extra to install."""
+
+
+class IKModelMismatch(InvalidScenario):
+    """The closed-form IK built from a robot model disagrees with Pinocchio's forward kinematics.
+
+    Attributes:
+        robot: robot name.
+        family: the IK library's kinematic family.
+        error: largest pose error found [m or rad].
+        tolerance: the accepted error [m or rad].
+    """
+
+    def __init__(self, robot: str, family: str, error: float, tolerance: float):
+        self.robot, self.family, self.error, self.tolerance = robot, family, error, tolerance
+        super().__init__(
+            f"the analytic IK of robot {robot!r} ({family}) disagrees with Pinocchio's forward kinematics "
+            f"by {error:.3g} (> {tolerance:.0e} m/rad): the URDF's joints are not modelled correctly"
+        )
+
+    def __reduce__(self):
+        return (type(self), (self.robot, self.family, self.error, self.tolerance))

@@ -10,7 +10,7 @@ import numpy as np
 
 from intercept.exceptions import InvalidInput, UnknownName
 from intercept.models.scenario import Scenario
-from intercept.search import first_crossing
+from intercept.search import first_crossing_tabulated
 
 from .solution import Mode, PointAssessment, PointMode, Solution, Status
 
@@ -43,32 +43,25 @@ def _check_tol(tol) -> float:
 
 
 def search_window(scenario: Scenario) -> tuple[tuple[float, float] | None, str]:
-    """The belt interval [m] worth searching, and a reason if it is empty.
-
-    The tracking window cut to where the object has not yet passed at ``t_now`` and to the part
-    of the belt the IK continuation reached from the start configuration.
-    """
+    """The belt interval [m] worth searching, and a reason if it is empty: the tracking window
+    cut to where the object has not yet passed at ``t_now``. (Where the arm reaches inside it is
+    the arrival model's pieces.)"""
     conv = scenario.conveyor
     lo, hi = conv.s_min, conv.s_max
     s_obj = scenario.object_position(scenario.t_now)
     if s_obj >= hi:
         return None, f"the object (at s = {s_obj:.4g} m at t_now) has already left the tracking window [{lo:.4g}, {hi:.4g}] m"
-    lo = max(lo, s_obj)
-    table = scenario.ik.table_interval
-    if table is None:
-        return None, "the belt is unreachable from the start configuration's IK branch"
-    t_lo, t_hi = table
-    lo, hi = max(lo, t_lo), min(hi, t_hi)
-    if not lo < hi:
-        return None, f"the arm cannot reach the part of the window the object has still to cross (reachable: [{t_lo:.4g}, {t_hi:.4g}] m)"
-    return (lo, hi), ""
+    return (max(lo, s_obj), hi), ""
 
 
 def _solution_at(scenario: Scenario, s: float, mode: Mode, *, method, evaluations, iterations, t0, window, message, details,
-                 q=None, catch_time=None, robot_arrival=None, swivel=None) -> Solution:
+                 q=None, catch_time=None, robot_arrival=None, swivel=None, arrival=None, branch=None) -> Solution:
     """An INTERCEPT solution at belt coordinate ``s``; the joint target, catch time, robot
-    arrival and swivel default to the scenario's own t_r at ``s`` (an NLP passes its own)."""
-    arr = scenario.robot_arrival(s) if q is None or robot_arrival is None else None
+    arrival and swivel default to ``arrival`` (the record of the curve searched) or the
+    scenario's own t_r at ``s`` (an NLP passes its own)."""
+    arr = arrival
+    if arr is None and (q is None or robot_arrival is None):
+        arr = scenario.robot_arrival(s)
     t_o = scenario.object_arrival_time(s)
     q = np.array(arr.q if q is None else q, dtype=float)
     q.setflags(write=False)
@@ -92,6 +85,7 @@ def _solution_at(scenario: Scenario, s: float, mode: Mode, *, method, evaluation
         iterations=iterations,
         message=message,
         details=details,
+        branch=(arr.branch if arr is not None else None) if branch is None else branch,
     )
 
 
@@ -104,148 +98,152 @@ def _no_solution(method, t0, window, message, evaluations=0, iterations=0, detai
     )
 
 
-def _edge(inside_ok, inside: float, outside: float, log: list, xtol: float = 1e-7) -> tuple[float, float]:
-    """Bisection between a point inside a piece and one outside it [m], down to ``xtol``.
+class _Counted:
+    """t_r on one curve of the arrival model, counting every evaluation (edge location included)."""
 
-    ``inside_ok(s)`` returns (still in the piece?, t_r(s)); each call is one t_r evaluation,
-    appended to ``log`` as ``(s, t_r(s))``. Returns the final ``(inside, outside)`` pair.
-    """
-    while abs(outside - inside) > xtol:
-        mid = 0.5 * (inside + outside)
-        ok, t = inside_ok(mid)
-        log.append((mid, t))
-        if ok:
-            inside = mid
-        else:
-            outside = mid
-    return inside, outside
+    def __init__(self, model, key):
+        self.model, self.key, self.calls = model, key, 0
+
+    def arrival(self, s: float):
+        self.calls += 1
+        return self.model.arrival_on(s, self.key)
+
+    def __call__(self, s: float) -> float:
+        return self.arrival(s).time
 
 
-def reachable_pieces(scenario: Scenario, window: tuple[float, float]):
-    """The searched window split where t_r is infinite (joint limits cut the reach on the start
-    branch) or jumps (a joint target switches to another 2*pi representative, e.g. a forced
-    swivel turning the long way): :class:`intercept.models.arrival.Piece` objects in belt
-    order, from the IK table (no t_r evaluation). The usual window is one piece."""
-    return scenario.arrival_model.pieces(*window)
+def _piece_plan(table, piece, window, t_now: float, c1: float, c2: float):
+    """What the table says of one piece inside ``window``.
+
+    Returns None if the piece cannot hold a catch (t_r quasi-convex on it, see
+    :mod:`intercept.search.tabulated`), else ``(lower bound [m] of its earliest catch, indices
+    of its nodes inside the window, search the cell at its left end?, at its right end?)``.
+    The end cells can hold the catch only where t_r falls towards that end (or the robot is
+    already early at the first node)."""
+    lo, hi = window
+    s = table.s
+    d = table.durations[piece.key]
+    left_out = s[piece.left_out] if piece.left_out is not None else -math.inf
+    right_out = s[piece.right_out] if piece.right_out is not None else math.inf
+    if right_out <= lo or left_out >= hi:
+        return None
+    lb0 = max(lo, left_out)
+    idx = [i for i in range(piece.first, piece.last + 1) if lo < s[i] < hi]
+    if not idx:  # the window meets the piece between two nodes only
+        return (lb0, idx, True, True)
+    g = [c1 * s[i] + c2 - (t_now + d[i]) for i in idx]
+    left_cell = g[0] >= 0 or len(idx) == 1 or d[idx[0]] <= d[idx[1]]
+    right_cell = len(idx) == 1 or d[idx[-1]] <= d[idx[-2]]
+    first_ok = next((k for k, v in enumerate(g) if v >= 0), None)
+    if left_cell:
+        return (lb0, idx, True, right_cell)
+    if first_ok is not None:
+        return (s[idx[first_ok - 1]], idx, False, right_cell)
+    best = max(range(len(g)), key=lambda k: g[k])
+    nb = [abs(g[best] - g[k]) for k in (best - 1, best + 1) if 0 <= k < len(g)]
+    if g[best] + 1.5 * max(nb) >= 0:
+        return (s[idx[best - 1]] if best > 0 else lb0, idx, False, right_cell)
+    if right_cell:
+        return (s[idx[-1]], idx, False, True)
+    return None
 
 
 def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solution:
     window, why = search_window(scenario)
     if window is None:
         return _no_solution(method, t0, None, why)
-    pieces = reachable_pieces(scenario, window)
-    if not pieces:
-        return _no_solution(method, t0, window, "the joint limits exclude the whole window on the start configuration's IK branch")
-    c1, c2 = scenario.object_line
-    t_r = scenario.robot_arrival_time
     am = scenario.arrival_model
-    iterates: list = []
-    spent = 0  # t_r evaluations so far
-    before_last = 0  # evaluations before the last first_crossing call
-    last: tuple[float, float] | None = None  # interval of the last first_crossing call
-    searched: list[tuple[float, float]] = []  # intervals handed to first_crossing, in order
-
-    def run(a: float, b: float):
-        nonlocal spent, before_last, last
-        before_last = spent
-        r = first_crossing(t_r, c1, c2, a, b, tol=tol, method=method)
-        spent += r.evaluations
-        iterates.extend(list(p) for p in r.iterates)
-        last = (a, b)
-        searched.append(last)
-        return r
-
-    def edge(q_ref, inside: float, outside: float, xtol: float) -> tuple[float, float]:
-        nonlocal spent
-        log: list = []
-        e = _edge(lambda x: (am.continues(x, q_ref), t_r(x)), inside, outside, log, xtol)
-        spent += len(log)
-        iterates.extend(list(p) for p in log)
-        return e
-
+    table, built = am.table()
+    table_evals = table.evaluations if built else 0
     lo, hi = window
-    res = None
-    for pc in pieces:  # in belt order: the first piece with an admissible point has the earliest catch
-        # Where the piece begins: the window's start, or between its first table node and the
-        # node before, located to 0.1 mm (t_r is often at its lowest there, e.g. next to a forced
-        # swivel's jump, so the earliest catch can lie before the first node).
-        out = None
-        if pc.left_out is None or pc.first <= lo:
-            a = lo
-        else:
-            a, out = edge(pc.q_first, pc.first, pc.left_out, 1e-4)
-            a = max(a, lo)
-        if pc.right_out is None or pc.last >= hi:
-            b = hi
-        elif pc.last < lo:  # the piece's nodes end before the window: does its edge reach into it?
-            b, _ = edge(pc.q_last, pc.last, pc.right_out, 1e-7)
-        else:
-            b = pc.last
-        if b <= lo or a >= hi:
-            continue
-        res = run(a, b) if a < b else None
-        if out is not None and res is not None and res.kind == "waiting":
-            # Early already at that edge: the earliest catch is at the exact edge.
-            e, _ = edge(pc.q_first, a, out, 1e-7)
-            if e < a:
-                res = run(e, a)
-                a = e
-        if pc.right_out is not None and lo <= pc.last < hi and (res is None or res.kind == "none"):
-            # Late up to the piece's last node: the sliver up to the piece's true edge remains.
-            e, _ = edge(pc.q_last, pc.last, pc.right_out, 1e-7)
-            e = min(e, hi)
-            start = a if res is None else b
-            if e > start:
-                res = run(start, e)
-            b = e
-        if res is not None and res.kind != "none":
+    c1, c2 = scenario.object_line
+    t_now = scenario.t_now
+    plans = []
+    for pc in table.pieces:
+        p = _piece_plan(table, pc, window, t_now, c1, c2)
+        if p is not None:
+            plans.append((p[0], pc, p))
+    plans.sort(key=lambda x: (x[0], x[1].first))
+    if not plans and not any(True for _ in table.pieces):
+        return _no_solution(method, t0, window, "no IK solution of the grasp pose within the joint limits anywhere in the "
+                            "window" + (" on the start configuration's branch" if scenario.branch == "start" else ""),
+                            table_evals, 0, {"table_evaluations": table_evals, "tol": tol})
+    iterates: list = []
+    searched: list = []
+    spent = 0
+    best = None  # (s, result, curve, xs)
+    for lb, pc, (_, idx, left_cell, right_cell) in plans:
+        if best is not None and lb >= best[0]:
             break
-    if last is None:
-        return _no_solution(method, t0, window, "no reachable piece of the window is wider than 0.1 um on the start configuration's IK branch",
-                            spent, 0, {"iterates": iterates, "tol": tol})
-    window = (min(searched[0][0], last[0]), max(searched[-1][1], last[1]))
-    base_details = {"iterates": iterates, "pieces": searched, "tol": tol}
-    a, b = last
+        curve = _Counted(am, pc.key)
+        d = table.durations[pc.key]
+        sn = table.s
+        left_in = pc.left_out is not None and lo < sn[pc.first]  # the piece's left edge may lie in the window
+        right_in = pc.right_out is not None and sn[pc.last] < hi
+        if left_cell:
+            left = max(am.locate_edge(pc, "left", table)[0], lo) if left_in else lo
+        else:
+            left = sn[idx[0]]
+        if right_cell:
+            right = min(am.locate_edge(pc, "right", table)[0], hi) if right_in else hi
+        else:
+            right = sn[idx[-1]]
+        xs = [left] + [sn[i] for i in idx if left < sn[i] < right] + [right]
+        if not right > left:
+            continue
+        known = {sn[i]: t_now + d[i] for i in idx}
+        values = [known.get(x) for x in xs]
+        res = first_crossing_tabulated(curve, c1, c2, xs, values, tol=tol, method=method)
+        spent += curve.calls
+        iterates.extend(list(p) for p in res.iterates)
+        searched.append((left, right))
+        if res.kind == "none" or res.root is None:
+            continue
+        if best is None or res.root < best[0]:
+            best = (res.root, res, curve, xs)
+    evaluations = spent + table_evals
+    base_details = {"iterates": iterates, "pieces": searched, "tol": tol, "table_evaluations": table_evals,
+                    "search_evaluations": spent}
+    if best is None:
+        msg = ("t_r > t_o over the whole searched window: the robot cannot catch the object" if searched else
+               "no branch of the IK reaches the part of the window the object has still to cross within the joint limits")
+        details = {"kind": "none", "search_status": "no_sign_change", **base_details}
+        return _no_solution(method, t0, window, msg, evaluations, 0, details)
+    s_c, res, curve, xs = best
+    arr = curve.model.arrival_on(s_c, curve.key)
     iterations = res.search.iterations if res.search is not None else 0
-    evaluations = spent
     details = {
         "kind": res.kind,
         "search_status": res.status.value,
         "split": res.split,
         "bracket": res.bracket,
-        "bracket_evaluations": before_last + res.bracket_evaluations,
-        "search_evaluations": res.evaluations - res.bracket_evaluations,
+        "bracket_evaluations": res.bracket_evaluations,
+        "curve": [arr.branch, curve.key[1]],
         **base_details,
     }
     if res.kind == "waiting":
-        at = "start of the searched window" if a == window[0] else f"start of the reachable piece [{a:.4g}, {b:.4g}] m"
+        at = "start of the searched window" if s_c == window[0] else f"edge of the reachable piece starting at {s_c:.6g} m"
         return _solution_at(
-            scenario, a, Mode.WAITING, method=method, evaluations=evaluations, iterations=0, t0=t0,
-            window=window, details=details,
+            scenario, s_c, Mode.WAITING, method=method, evaluations=evaluations, iterations=0, t0=t0,
+            window=window, details=details, arrival=arr,
             message=f"the robot reaches the {at} before the object and waits there",
         )
-    if res.kind == "crossing" and res.found:
+    if res.found:
         return _solution_at(
-            scenario, res.root, Mode.OPTIMAL, method=method, evaluations=evaluations, iterations=iterations,
-            t0=t0, window=window, details=details,
+            scenario, s_c, Mode.OPTIMAL, method=method, evaluations=evaluations, iterations=iterations,
+            t0=t0, window=window, details=details, arrival=arr,
             message="robot and object arrive together at the first intersection of t_r and t_o",
         )
-    if res.kind == "crossing" and res.root is not None:
-        # No |t_o - t_r| < tol point: t_r jumps across t_o inside the piece. The root is the
-        # admissible end of a collapsed bracket: the earliest point where the robot can be,
-        # early, and wait.
-        s_w = res.root
-        if scenario.robot_arrival_time(s_w) <= scenario.object_arrival_time(s_w):
-            return _solution_at(
-                scenario, s_w, Mode.WAITING, method=method, evaluations=evaluations, iterations=iterations,
-                t0=t0, window=window, details=details,
-                message=f"t_r jumps across t_o at s = {s_w:.6g} m ({res.status.value}): the robot arrives early there and waits",
-            )
-    if res.kind == "none":
-        msg = "t_r > t_o over the whole searched window: the robot cannot catch the object"
-    else:
-        msg = f"the search did not converge ({res.status.value}); no catch is claimed"
-    return _no_solution(method, t0, window, msg, evaluations, iterations, details)
+    if arr.reachable and arr.time <= scenario.object_arrival_time(s_c):
+        # No |t_o - t_r| < tol point: t_r jumps across t_o. The root is the admissible end of a
+        # collapsed bracket: the earliest point where the robot can be, early, and wait.
+        return _solution_at(
+            scenario, s_c, Mode.WAITING, method=method, evaluations=evaluations, iterations=iterations,
+            t0=t0, window=window, details=details, arrival=arr,
+            message=f"t_r jumps across t_o at s = {s_c:.6g} m ({res.status.value}): the robot arrives early there and waits",
+        )
+    return _no_solution(method, t0, window, f"the search did not converge ({res.status.value}); no catch is claimed",
+                        evaluations, iterations, details)
 
 
 def _plan_nlp(scenario: Scenario, tol: float, t0: float, *, formulation, solver, warm_start, N, method="casadi", search=None) -> Solution:

@@ -66,6 +66,9 @@ class Solution:
         robot_arrival: t_r(s) [s].
         object_arrival: t_o(s) [s].
         swivel: base turning direction of the move ("cw", "ccw" or "none").
+        branch: configuration of the joint target by its shoulder / elbow / wrist flags
+            ("front/up/noflip", ...; "numeric" for a robot on the numeric IK), None without a
+            solution.
         evaluations: evaluations of t_r (each one an IK solve and a timing law call).
         method: the method that answered.
         solve_time_s: wall-clock time of the planning call [s].
@@ -92,6 +95,7 @@ class Solution:
     iterations: int = 0
     message: str = ""
     details: dict = field(default_factory=dict, compare=False)
+    branch: str | None = None
 
     @property
     def found(self) -> bool:
@@ -109,6 +113,7 @@ class Solution:
             "robot_arrival": _jsonable(self.robot_arrival),
             "object_arrival": _jsonable(self.object_arrival),
             "swivel": self.swivel,
+            "branch": self.branch,
             "evaluations": self.evaluations,
             "iterations": self.iterations,
             "method": self.method,
@@ -133,6 +138,7 @@ class PointAssessment:
         tracking_distance: how far past ``s`` the object is when the robot arrives [m].
         q: joint target [rad] or None.
         swivel: base turning direction.
+        branch: configuration of the joint target (see :attr:`Solution.branch`), or None.
     """
 
     s: float
@@ -144,6 +150,7 @@ class PointAssessment:
     tracking_distance: float
     q: np.ndarray | None
     swivel: str
+    branch: str | None = None
 
     def to_dict(self) -> dict:
         return {k: _jsonable(getattr(self, k)) for k in self.__dataclass_fields__}

@@ -241,3 +241,63 @@ class GraspIK:
         if not ok or np.max(np.abs(q - seed)) > self.max_branch_jump:
             return IKSolution(s, None, False, err, it)
         return IKSolution(s, q, True, err, it)
+
+
+class NumericBranchIK:
+    """IK back end of the arrival model on the numeric (DLS) continuation: one solution per
+    belt point, on the start configuration's branch, labelled -1 ("numeric")."""
+
+    kind = "numeric"
+
+    def __init__(self, robot: Robot, conveyor: Conveyor, q0: np.ndarray):
+        self.grasp = GraspIK(robot, conveyor, q0)
+        self._none = (np.zeros((0, robot.nq)), np.zeros(0, dtype=int))
+
+    def solve(self, s: float) -> tuple[np.ndarray, np.ndarray]:
+        sol = self.grasp.solve(s)
+        if not sol.success:
+            return self._none
+        return sol.q.reshape(1, -1), np.array([-1])
+
+    def solve_many(self, s) -> tuple[list, list]:
+        out = [self.solve(x) for x in np.asarray(s, dtype=float).reshape(-1)]
+        return [o[0] for o in out], [o[1] for o in out]
+
+    def start_labels(self, q0) -> frozenset:
+        return frozenset({-1})
+
+
+class AnalyticBranchIK:
+    """IK back end of the arrival model on the closed form: every solution of the grasp pose at
+    ``s``, labelled by configuration (see :mod:`intercept.models.analytic_ik`)."""
+
+    kind = "analytic"
+
+    def __init__(self, robot: Robot, conveyor: Conveyor):
+        self.ik = robot.analytic_ik
+        self.robot = robot
+        self.conveyor = conveyor
+        M = np.eye(4)
+        M[:3, :3] = conveyor.grasp_pose(0.0).rotation
+        self._M = M
+        self._p0 = conveyor.grasp_position(0.0)
+        self._d = conveyor.direction.copy()
+
+    def pose(self, s: float) -> np.ndarray:
+        M = self._M.copy()
+        M[:3, 3] = self._p0 + float(s) * self._d
+        return M
+
+    def solve(self, s: float) -> tuple[np.ndarray, np.ndarray]:
+        return self.ik.solve(self.pose(s))
+
+    def solve_many(self, s) -> tuple[list, list]:
+        Qs, Ls = [], []
+        for x in np.asarray(s, dtype=float).reshape(-1):
+            Q, L = self.ik.solve(self.pose(x))
+            Qs.append(Q)
+            Ls.append(L)
+        return Qs, Ls
+
+    def start_labels(self, q0) -> frozenset:
+        return self.ik.start_labels(q0, self.robot.fk(q0).homogeneous)

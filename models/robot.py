@@ -7,9 +7,12 @@ inverse kinematics live in :mod:`intercept.models.ik`.
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 import tempfile
+import threading
+import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Sequence
 
@@ -49,6 +52,31 @@ def _limit_vector(values, n: int, what: str, *, allow_inf: bool = False) -> np.n
     return arr
 
 
+#: Position range [rad] given to a URDF "continuous" joint (read as a revolute joint without limits).
+CONTINUOUS_RANGE = 1.0e4
+
+
+def _continuous_as_revolute(path: Path) -> str | None:
+    """The URDF text with every "continuous" joint turned into a revolute joint of range
+    +-CONTINUOUS_RANGE rad (Pinocchio models continuous joints by (cos, sin), nq = 2); None if
+    there is none (or the file is not XML: Pinocchio's parser then says why)."""
+    try:
+        tree = ET.parse(path)
+    except (ET.ParseError, OSError, ValueError):
+        return None
+    changed = False
+    for joint in tree.getroot().iter("joint"):
+        if joint.get("type") == "continuous":
+            joint.set("type", "revolute")
+            limit = joint.find("limit")
+            if limit is None:
+                limit = ET.SubElement(joint, "limit", {"effort": "0", "velocity": "0"})
+            limit.set("lower", repr(-CONTINUOUS_RANGE))
+            limit.set("upper", repr(CONTINUOUS_RANGE))
+            changed = True
+    return ET.tostring(tree.getroot(), encoding="unicode") if changed else None
+
+
 def _build_model_quietly(path: Path) -> pin.Model:
     """``pinocchio.buildModelFromUrdf`` with the C-level stderr captured.
 
@@ -61,7 +89,11 @@ def _build_model_quietly(path: Path) -> pin.Model:
         try:
             os.dup2(capture.fileno(), 2)
             try:
-                model = pin.buildModelFromUrdf(str(path))
+                text = _continuous_as_revolute(path)
+                if text is None:
+                    model = pin.buildModelFromUrdf(str(path), True)  # mimic joints as JointModelMimic
+                else:
+                    model = pin.buildModelFromXML(text, True)
                 error = None
             except Exception as exc:  # pinocchio raises plain RuntimeError/ValueError
                 model, error = None, exc
@@ -112,18 +144,28 @@ class Robot:
             raise InvalidInput(f"tool_frame must be a frame name (str), got {type(tool_frame).__name__}: {show_value(tool_frame)}")
         if name is not None and not isinstance(name, str):
             raise InvalidInput(f"name must be a str or None, got {type(name).__name__}: {show_value(name)}")
+        mimic = [model.names[j] for j in range(1, model.njoints) if model.joints[j].shortname() == "JointModelMimic"]
+        if mimic:
+            raise InvalidScenario(
+                f"robot model {model.name!r}: joint {mimic[0]!r} is a mimic joint (URDF <mimic>); mimic joints are "
+                "not supported (their coupling would make the IK and the timing wrong): remove the <mimic> tag "
+                "to treat the joint as free, or the joint itself"
+            )
         if model.nq != model.nv:
             raise InvalidScenario(
                 f"robot model {model.name!r} has nq={model.nq} != nv={model.nv}: only revolute and "
                 "prismatic joints with limits are supported (no continuous or floating joints)"
             )
-        if model.nq < 1:
-            raise InvalidScenario(f"robot model {model.name!r} has no joints")
+        if model.nq < 2:
+            raise InvalidScenario(
+                f"robot model {model.name!r} has {model.nq} joint(s): a robot arm for a 6-D grasp pose needs "
+                "at least 2 (6 for an arbitrary pose)"
+            )
         if not model.existFrame(tool_frame):
             known = [f.name for f in model.frames]
             raise UnknownName("frame", tool_frame, known)
         self.model = model
-        self.data = model.createData()
+        self._local = threading.local()  # one pinocchio.Data per thread (plans may run in threads)
         self.name = name or model.name
         self.tool_frame = tool_frame
         self.tool_frame_id = model.getFrameId(tool_frame)
@@ -147,7 +189,16 @@ class Robot:
         self.a_max = _limit_vector(a_max, n, "acceleration limits")
         self.j_max = None if j_max is None else _limit_vector(j_max, n, "jerk limits", allow_inf=True)
         self.home = None if home is None else self.check_configuration(home, what="home")
+        from .analytic_ik import AnalyticIK, _joint_axes
+
+        kinds, _, _ = _joint_axes(model)
+        self.joint_kinds = tuple(kinds)
+        #: True for revolute joints: their targets may be shifted by 2*pi, prismatic ones never.
+        self.revolute = np.array([k == "revolute" for k in kinds])
+        self.revolute.setflags(write=False)
         self._base_axis_z = self._base_axis_vertical_component()
+        #: Closed-form IK (every branch) where the arm allows it, else None (numeric IK).
+        self.analytic_ik = AnalyticIK.build(self)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -187,6 +238,18 @@ class Robot:
 
     # ------------------------------------------------------------------ properties
     @property
+    def data(self) -> pin.Data:
+        """This thread's ``pinocchio.Data`` of the model."""
+        d = getattr(self._local, "data", None)
+        if d is None:
+            d = self._local.data = self.model.createData()
+        return d
+
+    @property
+    def has_mimic(self) -> bool:
+        return False  # refused in the constructor
+
+    @property
     def nq(self) -> int:
         """Number of joints."""
         return self.model.nq
@@ -197,6 +260,8 @@ class Robot:
         return 1.0 if self._base_axis_z > 0 else -1.0
 
     def _base_axis_vertical_component(self) -> float:
+        if self.joint_kinds[0] != "revolute":
+            return 0.0
         q = pin.neutral(self.model)
         pin.computeJointJacobians(self.model, self.data, q)
         J = pin.getJointJacobian(self.model, self.data, 1, pin.ReferenceFrame.WORLD)

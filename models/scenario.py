@@ -14,10 +14,13 @@ import numpy as np
 
 from intercept.exceptions import InvalidInput, InvalidScenario, ScenarioFileError, UnknownName
 
-from .arrival import SWIVEL_DIRECTIONS, ArrivalModel, RobotArrival
+import math
+import threading
+
+from .arrival import BRANCH_RULES, SWIVEL_DIRECTIONS, ArrivalModel, RobotArrival
 from ._checks import float_vector, path_arg, show_value
 from .conveyor import T_LIMIT, ConveyedObject, Conveyor, bounded_real
-from .ik import GraspIK
+from .ik import AnalyticBranchIK, NumericBranchIK
 from .robot import Robot, shipped_robots
 from .timing import TIMING_LAWS, make_timing
 
@@ -32,7 +35,7 @@ def preset_names() -> tuple[str, ...]:
 
 
 #: Keys a scenario file may hold, per level (the README's schema); anything else is refused.
-TOP_KEYS = ("name", "description", "robot", "q0", "t_now", "conveyor", "object", "swivel", "timing", "start_velocity")
+TOP_KEYS = ("name", "description", "robot", "q0", "t_now", "conveyor", "object", "swivel", "branch", "timing", "start_velocity")
 CONVEYOR_KEYS = ("origin", "direction", "speed", "window", "grasp_height", "grasp_yaw")
 OBJECT_KEYS = ("s_detect", "t_detect")
 ROBOT_KEYS = ("urdf", "tool_frame", "acceleration_limits", "velocity_limits", "jerk_limits", "name")
@@ -120,6 +123,54 @@ def _get_limits(d: dict, key: str, where: str, default: Any = ...) -> Any:
     return _number(v, _key(where, key))
 
 
+def _belt_coordinate(s) -> float:
+    """A belt coordinate [m] from the caller: a finite real number, else InvalidInput naming it."""
+    if isinstance(s, (bool, str, bytes)) or s is None:
+        raise InvalidInput(f"belt coordinate s must be a number in m, got {show_value(s)}")
+    try:
+        x = float(s)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise InvalidInput(f"belt coordinate s must be a number in m, got {show_value(s)}") from exc
+    if not math.isfinite(x):
+        raise InvalidInput(f"belt coordinate s = {show_value(s)} must be finite")
+    return x
+
+
+def _swivel_arg(swivel):
+    if swivel is not None and (not isinstance(swivel, str) or swivel not in SWIVEL_DIRECTIONS):
+        raise InvalidInput(f"swivel = {show_value(swivel)}; expected one of {', '.join(SWIVEL_DIRECTIONS)} (or None)")
+    return swivel
+
+
+def _stopping_distance(v: float, a: float, j: float | None) -> float:
+    """Distance [rad or m] a joint moving at speed |v| needs to stop (zero start acceleration)
+    under acceleration limit a and jerk limit j (None or inf: infinite jerk)."""
+    v = abs(v)
+    if j is None or not math.isfinite(j):
+        return v * v / (2.0 * a)
+    if v > a * a / j:
+        return v * v / (2.0 * a) + v * a / (2.0 * j)
+    return v ** 1.5 / math.sqrt(j)
+
+
+def _check_stoppable(robot: Robot, q0, v0, timing: str) -> None:
+    """Refuse a start state whose velocity cannot be brought to rest inside the joint limits."""
+    jerk = robot.j_max if timing == "ruckig" else None
+    for i, v in enumerate(v0):
+        if v == 0:
+            continue
+        d = _stopping_distance(float(v), float(robot.a_max[i]), None if jerk is None else float(jerk[i]))
+        stop = float(q0[i]) + math.copysign(d, float(v))
+        lo, hi = float(robot.q_lower[i]), float(robot.q_upper[i])
+        if stop > hi + 1e-12 or stop < lo - 1e-12:
+            limit = hi if v > 0 else lo
+            raise InvalidScenario(
+                f"start state of joint {robot.joint_names[i]!r} cannot stop inside its limits: at q = {float(q0[i]):.6g} "
+                f"moving {float(v):.6g}/s it needs {d:.4g} to stop (acceleration limit {float(robot.a_max[i]):.4g}), "
+                f"past its limit {limit:.6g}"
+            )
+
+
 class Scenario:
     """One interception problem.
 
@@ -132,6 +183,8 @@ class Scenario:
         q0: start configuration [rad] (read-only array).
         t_now: time [s] at which the robot starts moving (same clock as the detection time).
         swivel: base turning rule, "any", "cw" or "ccw".
+        branch: IK branch rule, "any" (every configuration: the minimum-time catch) or "start"
+            (keep the start configuration's shoulder / elbow / wrist flags, the paper's setting).
         timing: timing law name, "trapezoid" or "ruckig".
         v0: start joint velocity [rad/s] or None (at rest; non-zero needs ruckig).
     """
@@ -147,6 +200,7 @@ class Scenario:
         swivel: str = "any",
         timing: str = "trapezoid",
         v0=None,
+        branch: str = "any",
         name: str = "custom",
         description: str = "",
     ):
@@ -169,6 +223,9 @@ class Scenario:
         if not isinstance(swivel, str) or swivel not in SWIVEL_DIRECTIONS:
             raise InvalidScenario(f"swivel = {show_value(swivel)}; expected one of {', '.join(SWIVEL_DIRECTIONS)}")
         self.swivel = swivel
+        if not isinstance(branch, str) or branch not in BRANCH_RULES:
+            raise InvalidScenario(f"branch = {show_value(branch)}; expected one of {', '.join(BRANCH_RULES)}")
+        self.branch = branch
         if not isinstance(timing, str) or timing not in TIMING_LAWS:
             raise UnknownName("timing law", timing if isinstance(timing, str) else show_value(timing), TIMING_LAWS)
         self.timing = timing
@@ -181,11 +238,13 @@ class Scenario:
                 raise InvalidScenario(f"start_velocity[{j}] = {v0[j]} rad/s exceeds the velocity limit {robot.v_max[j]} rad/s")
             if np.any(v0 != 0) and timing != "ruckig":
                 raise InvalidScenario("a non-zero start_velocity needs timing 'ruckig' (the trapezoid starts at rest)")
+            _check_stoppable(robot, q0, v0, timing)
             v0.setflags(write=False)
         self.v0 = v0
         self.name = name
         self.description = description
-        self._ik: GraspIK | None = None
+        # IK back end and tables, shared by replace() copies with the same robot, belt and q0.
+        self._shared: dict = {"lock": threading.Lock()}
         self._arrival: ArrivalModel | None = None
 
     # ------------------------------------------------------------------ variants
@@ -193,44 +252,70 @@ class Scenario:
         """A copy with some constructor arguments changed (``timing="ruckig"``, ``swivel="cw"``, ...)."""
         args = dict(
             robot=self.robot, conveyor=self.conveyor, obj=self.obj, q0=self.q0, t_now=self.t_now,
-            swivel=self.swivel, timing=self.timing, v0=self.v0, name=self.name, description=self.description,
+            swivel=self.swivel, timing=self.timing, v0=self.v0, branch=self.branch, name=self.name,
+            description=self.description,
         )
         unknown = set(changes) - set(args)
         if unknown:
-            raise InvalidInput(f"Scenario.replace: unknown field(s) {sorted(unknown)}")
+            raise InvalidInput(f"Scenario.replace: unknown field(s) {sorted(unknown)}; fields: {', '.join(args)}")
         args.update(changes)
         new = Scenario(**args)
-        same_branch = new.robot is self.robot and new.conveyor is self.conveyor and np.array_equal(new.q0, self.q0)
-        if same_branch:
-            new._ik = self.ik  # the IK table depends only on robot, belt and q0: build once, share
+        if new.robot is self.robot and new.conveyor is self.conveyor and np.array_equal(new.q0, self.q0):
+            new._shared = self._shared  # IK back end and tables: built once, shared
         return new
 
     # ------------------------------------------------------------------ models
     @property
-    def ik(self) -> GraspIK:
-        """Branch-keeping IK along the belt (built on first use)."""
-        if self._ik is None:
-            self._ik = GraspIK(self.robot, self.conveyor, self.q0)
-        return self._ik
+    def ik(self):
+        """IK back end of the grasp poses along the belt: closed form (every branch) where the
+        arm allows it (:class:`~intercept.models.ik.AnalyticBranchIK`), else the numeric
+        continuation on the start branch (:class:`~intercept.models.ik.NumericBranchIK`)."""
+        shared = self._shared
+        ik = shared.get("ik")
+        if ik is None:
+            with shared["lock"]:
+                ik = shared.get("ik")
+                if ik is None:
+                    if self.robot.analytic_ik is not None:
+                        ik = AnalyticBranchIK(self.robot, self.conveyor)
+                    else:
+                        ik = NumericBranchIK(self.robot, self.conveyor, self.q0)
+                    shared["ik"] = ik
+        return ik
 
     @property
     def arrival_model(self) -> ArrivalModel:
-        if self._arrival is None:
+        model = self._arrival
+        if model is None:
             r = self.robot
             law = make_timing(self.timing, r.v_max, r.a_max, r.j_max if self.timing == "ruckig" else None)
-            self._arrival = ArrivalModel(r, self.ik, self.q0, self.t_now, law, self.swivel, self.v0)
-        return self._arrival
+            ik = self.ik
+            model = ArrivalModel(r, self.conveyor, ik, self.q0, self.t_now, law, self.swivel, self.branch,
+                                 ik.start_labels(self.q0), self.v0, self._shared)
+            self._arrival = model
+        return model
 
     def robot_arrival(self, s: float, swivel: str | None = None) -> RobotArrival:
-        """Robot arrival at belt coordinate ``s`` [m]: time, joint target, swivel direction."""
-        return self.arrival_model.arrival(s, swivel)
+        """Robot arrival at belt coordinate ``s`` [m]: time, joint target, swivel direction, branch."""
+        return self.arrival_model.arrival(_belt_coordinate(s), _swivel_arg(swivel))
 
     def robot_arrival_time(self, s: float, swivel: str | None = None) -> float:
         """t_r(s): time [s] at which the robot can be at the grasp pose at ``s`` [m]; ``inf`` if unreachable.
 
         ``swivel`` overrides the scenario's rule ("cw", "ccw" or "any") for this evaluation.
         """
-        return self.arrival_model.arrival(s, swivel).time
+        return self.arrival_model.arrival(_belt_coordinate(s), _swivel_arg(swivel)).time
+
+    def robot_arrival_times(self, s) -> np.ndarray:
+        """t_r at each belt coordinate of the array ``s`` [m], in [s] (``inf`` where unreachable):
+        one vectorised call, the same values as :meth:`robot_arrival_time` point by point."""
+        try:
+            arr = np.asarray(s, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInput(f"belt coordinates must be an array of numbers in m, got {show_value(s)}") from exc
+        if not np.all(np.isfinite(arr)):
+            raise InvalidInput("belt coordinates must be finite numbers in m")
+        return self.arrival_model.times(arr.reshape(-1)).reshape(arr.shape)
 
     def object_arrival_time(self, s: float) -> float:
         """t_o(s): time [s] at which the object reaches belt coordinate ``s`` [m]."""
@@ -353,6 +438,7 @@ class Scenario:
             swivel=_get(data, "swivel", "", str, "any"),
             timing=_get(data, "timing", "", str, "trapezoid"),
             v0=_get_vector(data, "start_velocity", "", None, None),
+            branch=_get(data, "branch", "", str, "any"),
             name=_get(data, "name", "", str, default_name),
             description=_get(data, "description", "", str, ""),
         )
@@ -368,6 +454,7 @@ class Scenario:
             "conveyor": self.conveyor.to_dict(),
             "object": self.obj.to_dict(),
             "swivel": self.swivel,
+            "branch": self.branch,
             "timing": self.timing,
         }
         if self.v0 is not None:
