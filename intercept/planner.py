@@ -121,6 +121,10 @@ def _piece_plan(table, piece, window, t_now: float, c1: float, c2: float):
     The end cells can hold the catch only where t_r falls towards that end (or the robot is
     already early at the first node)."""
     lo, hi = window
+    if piece.island:
+        if piece.hi_exact <= lo or piece.lo_exact >= hi:
+            return None
+        return (max(lo, piece.lo_exact), [], True, True)
     s = table.s
     d = table.durations[piece.key]
     left_out = s[piece.left_out] if piece.left_out is not None else -math.inf
@@ -176,22 +180,23 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
         if best is not None and lb >= best[0]:
             break
         curve = _Counted(am, pc.key)
-        d = table.durations[pc.key]
+        d = table.durations.get(pc.key)
         sn = table.s
         left_in = pc.left_out is not None and lo < sn[pc.first]  # the piece's left edge may lie in the window
         right_in = pc.right_out is not None and sn[pc.last] < hi
-        if left_cell:
-            left = max(am.locate_edge(pc, "left", table)[0], lo) if left_in else lo
-        else:
-            left = sn[idx[0]]
-        if right_cell:
-            right = min(am.locate_edge(pc, "right", table)[0], hi) if right_in else hi
-        else:
-            right = sn[idx[-1]]
-        xs = [left] + [sn[i] for i in idx if left < sn[i] < right] + [right]
+        left, right = (lo if not left_in else None) if left_cell else sn[idx[0]], \
+            (hi if not right_in else None) if right_cell else sn[idx[-1]]
+        if left is None:  # the catch may lie at or next to the piece's left edge: locate it
+            e, n = am.locate_edge(pc, "left", table)
+            left, spent = max(e, lo), spent + n
+        if right is None:
+            e, n = am.locate_edge(pc, "right", table)
+            right, spent = min(e, hi), spent + n
+        inner = [sn[i] for i in idx] if not pc.island else [pc.probe]
+        xs = [left] + [x for x in inner if left < x < right] + [right]
         if not right > left:
             continue
-        known = {sn[i]: t_now + d[i] for i in idx}
+        known = {sn[i]: t_now + d[i] for i in idx} if d is not None else {}
         values = [known.get(x) for x in xs]
         res = first_crossing_tabulated(curve, c1, c2, xs, values, tol=tol, method=method)
         spent += curve.calls

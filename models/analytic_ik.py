@@ -201,7 +201,7 @@ class AnalyticIK:
             n0 /= np.linalg.norm(n0)
             if float(n0 @ (pw - p1)) < 0:
                 n0 = -n0  # "front" is the side of the q = 0 pose
-        self._n0, self._m0 = n0, np.cross(z1, n0)
+        self._n0, self._m0 = n0.tolist(), np.cross(z1, n0).tolist()
         # Elbow: E(q3) = ((p3 - p2) x R3(q3) (p45 - p3)) . z2 (joints 1, 2 at 0 frame it).
         p45 = _nearest_point_on_line(p4, z4, p5, z5)
         upper, fore = p3 - p2, p45 - p3
@@ -234,11 +234,65 @@ class AnalyticIK:
             return Q, np.zeros(0, dtype=int)
         return Q, self.labels(Q, pose)
 
+    def solve_list(self, pose: np.ndarray) -> list[tuple[list[float], int]]:
+        """:meth:`solve` as plain Python lists ``[(q, label), ...]`` (the scalar hot path)."""
+        sol = self._solver.calculate_IK(pose)
+        Q = sol.Q.tolist()
+        ls = sol.is_LS
+        R, t = pose[:3, :3], pose[:3, 3]
+        pw = (R @ self._pw_tool + t - self._p1).tolist()
+        n0, m0 = self._n0, self._m0
+        a = n0[0] * pw[0] + n0[1] * pw[1] + n0[2] * pw[2]
+        b = m0[0] * pw[0] + m0[1] * pw[1] + m0[2] * pw[2]
+        Ae, Be, Ce = self._elbow
+        Aw, Bw, Cw = self._wrist
+        cos, sin = math.cos, math.sin
+        out = []
+        for q, bad in zip(Q, ls):
+            if bad:
+                continue
+            label = 0
+            if a * cos(q[0]) + b * sin(q[0]) < 0:
+                label += 4
+            if Ae * cos(q[2]) + Be * sin(q[2]) + Ce < 0:
+                label += 2
+            if Aw * cos(q[4]) + Bw * sin(q[4]) + Cw < 0:
+                label += 1
+            out.append((q, label))
+        return out
+
+    def solve_many(self, poses: list) -> tuple[list, list]:
+        """:meth:`solve` of many 4x4 poses in one batched call: lists of ``Q`` and ``labels``."""
+        if not poses:
+            return [], []
+        sols = self._solver.calculate_IK_batched(list(poses), 1)
+        Qs, Ls, blocks, owners = [], [], [], []
+        for i, sol in enumerate(sols):
+            Q = np.asarray(sol.Q, dtype=float).reshape(-1, 6)
+            ls = np.asarray(sol.is_LS, dtype=bool).reshape(-1)
+            Qs.append(Q[~ls] if ls.any() else Q)
+        # Flags of every solution at once.
+        P = np.asarray(poses)
+        pw = np.einsum("nij,j->ni", P[:, :3, :3], self._pw_tool) + P[:, :3, 3] - self._p1
+        a, b = pw @ np.asarray(self._n0), pw @ np.asarray(self._m0)
+        counts = [len(Q) for Q in Qs]
+        if sum(counts) == 0:
+            return Qs, [np.zeros(0, dtype=int) for _ in Qs]
+        Q = np.vstack(Qs)
+        rep = np.repeat(np.arange(len(Qs)), counts)
+        Ae, Be, Ce = self._elbow
+        Aw, Bw, Cw = self._wrist
+        lab = (4 * (a[rep] * np.cos(Q[:, 0]) + b[rep] * np.sin(Q[:, 0]) < 0)
+               + 2 * (Ae * np.cos(Q[:, 2]) + Be * np.sin(Q[:, 2]) + Ce < 0)
+               + (Aw * np.cos(Q[:, 4]) + Bw * np.sin(Q[:, 4]) + Cw < 0)).astype(int)
+        Ls = np.split(lab, np.cumsum(counts)[:-1])
+        return Qs, list(Ls)
+
     def flags(self, Q: np.ndarray, pose: np.ndarray) -> np.ndarray:
         """The three flag values (k, 3) (shoulder, elbow, wrist) of solutions ``Q`` of ``pose``:
         positive for front / up / noflip, negative for back / down / flip, ~0 at a singularity."""
         pw = pose[:3, :3] @ self._pw_tool + pose[:3, 3] - self._p1
-        a, b = float(self._n0 @ pw), float(self._m0 @ pw)
+        a, b = float(np.dot(self._n0, pw)), float(np.dot(self._m0, pw))
         q1, q3, q5 = Q[:, 0], Q[:, 2], Q[:, 4]
         shoulder = a * np.cos(q1) + b * np.sin(q1)
         A, B, C = self._elbow
@@ -255,7 +309,7 @@ class AnalyticIK:
         """Branch labels compatible with configuration ``q`` (of tool pose ``pose``): one label,
         or several where ``q`` sits on a singularity (a flag ~0 allows both sides)."""
         f = self.flags(np.asarray(q, dtype=float).reshape(1, 6), pose)[0]
-        scale = (abs(self._n0 @ (pose[:3, 3] - self._p1)) + 1.0, sum(map(abs, self._elbow)) + 1e-300,
+        scale = (abs(float(np.dot(self._n0, pose[:3, 3] - self._p1))) + 1.0, sum(map(abs, self._elbow)) + 1e-300,
                  sum(map(abs, self._wrist)) + 1e-300)
         options = []
         for value, sc in zip(f, scale):

@@ -37,7 +37,7 @@ BRANCH_RULES = ("any", "start")
 TWO_PI = 2.0 * math.pi
 EDGE_XTOL = 1e-9  # [m]: exact piece edges are located to this
 JUMP = 0.5 * math.pi  # [rad or m]: a target change this large between table nodes breaks a curve
-GRID_STEP = 0.02  # [m]: table node spacing along the window
+GRID_STEP = 0.03  # [m]: table node spacing along the window
 GRID_MAX = 400  # nodes at most (a wider window gets a coarser grid)
 CACHE_SIZE = 4096  # arrival records kept per model (least recently used dropped)
 
@@ -82,9 +82,12 @@ class Piece:
 
     Attributes:
         key: the curve ``(branch label, direction)``.
-        first, last: indices of its first and last table node.
+        first, last: indices of its first and last table node (for an *island*, a piece lying
+            between two nodes, both are the index of the node before it).
         left_out, right_out: indices of the table nodes just outside it (None where the piece
             runs to the end of the table, i.e. of the tracking window).
+        lo_exact, hi_exact: its exact ends [m] where already located (islands), else None.
+        probe: a belt coordinate [m] inside an island (None for other pieces).
     """
 
     key: tuple
@@ -92,6 +95,13 @@ class Piece:
     last: int
     left_out: int | None
     right_out: int | None
+    lo_exact: float | None = None
+    hi_exact: float | None = None
+    probe: float | None = None
+
+    @property
+    def island(self) -> bool:
+        return self.probe is not None
 
 
 @dataclass
@@ -102,21 +112,49 @@ class ArrivalTable:
         s: node coordinates [m], increasing, from the window's start to its end.
         durations: curve key -> durations [s] at the nodes (inf where the curve does not exist).
         targets: curve key -> joint targets at the nodes (n, nq) (NaN rows where absent).
+        slack: curve key -> joint-limit slack at the nodes (see :meth:`ArrivalModel.slack`;
+            NaN where the branch has no IK solution).
         pieces: the curves' pieces, in order of their first node.
     """
 
     s: np.ndarray
     durations: dict
     targets: dict
+    slack: dict = field(default_factory=dict)
     pieces: list = field(default_factory=list)
+    extra_evaluations: int = 0
 
     @property
     def evaluations(self) -> int:
-        """Belt points evaluated to build the table (one IK of all branches each)."""
-        return int(self.s.size)
+        """Belt points evaluated to build the table (one IK of all branches each), with the
+        point evaluations spent looking for islands between nodes."""
+        return int(self.s.size) + self.extra_evaluations
 
 
-def _split_pieces(key: tuple, d: np.ndarray, T: np.ndarray) -> list[Piece]:
+def _continuous(T_a: np.ndarray, T_b: np.ndarray, lo: np.ndarray, hi: np.ndarray, rev: np.ndarray,
+                swivel_joint: bool) -> bool:
+    """Is a curve continuous between two adjacent nodes with targets ``T_a``, ``T_b``?
+
+    A target change larger than JUMP breaks it, except where a non-base revolute joint's nearest
+    representative switches from one side of the start angle to the other with both
+    representatives within the limits: the joint's travel is the same either way there, so t_r
+    (the minimum over representatives) is continuous. A base joint under a turning direction
+    rule, a limit-forced switch or a label swap at a singularity are real breaks."""
+    dq = T_b - T_a
+    big = np.abs(dq) >= JUMP
+    if not big.any():
+        return True
+    for j in np.nonzero(big)[0]:
+        if not rev[j] or (j == 0 and swivel_joint):
+            return False
+        k = round(dq[j] / TWO_PI)
+        held = T_b[j] - TWO_PI * k  # node b's angle on node a's representative
+        if k == 0 or abs(held - T_a[j]) >= JUMP or not (lo[j] <= held <= hi[j]):
+            return False
+    return True
+
+
+def _split_pieces(key: tuple, d: np.ndarray, T: np.ndarray, lo, hi, rev, swivel_joint: bool) -> list[Piece]:
     out: list[Piece] = []
     n = d.size
     i = 0
@@ -125,7 +163,7 @@ def _split_pieces(key: tuple, d: np.ndarray, T: np.ndarray) -> list[Piece]:
             i += 1
             continue
         j = i
-        while j + 1 < n and math.isfinite(d[j + 1]) and float(np.max(np.abs(T[j + 1] - T[j]))) < JUMP:
+        while j + 1 < n and math.isfinite(d[j + 1]) and _continuous(T[j], T[j + 1], lo, hi, rev, swivel_joint):
             j += 1
         out.append(Piece(key, i, j, i - 1 if i > 0 else None, j + 1 if j + 1 < n else None))
         i = j + 1
@@ -178,6 +216,9 @@ class ArrivalModel:
         self._v = np.asarray(robot.v_max, dtype=float)
         self._a = np.asarray(robot.a_max, dtype=float)
         self._v2a = self._v ** 2 / self._a
+        self._lo_l, self._hi_l, self._q0_l = self._lo.tolist(), self._hi.tolist(), self.q0.tolist()
+        self._rev_l = [bool(x) for x in self._rev]
+        self._v_l, self._a_l, self._v2a_l = self._v.tolist(), self._a.tolist(), self._v2a.tolist()
 
     # ------------------------------------------------------------------ candidates
     def _allowed_labels(self, labels: np.ndarray) -> np.ndarray:
@@ -227,6 +268,71 @@ class ArrivalModel:
             return empty
         return T, L, D, self._durations(T)
 
+    def candidates_list(self, sols, swivel: str | None = None, label: int | None = None) -> list:
+        """:meth:`candidates` in plain Python for the scalar hot path: ``[(target, label,
+        direction, duration [s]), ...]`` from ``[(q, label), ...]`` (only ``label``'s if given)."""
+        swivel = self.swivel if swivel is None else swivel
+        allowed = None if (self.branch == "any" or self.start_labels is None) else self.start_labels
+        lo, hi, q0, rev = self._lo_l, self._hi_l, self._q0_l, self._rev_l
+        n = len(q0)
+        out = []
+        ceil, floor = math.ceil, math.floor
+        for q, lab in sols:
+            if (label is not None and lab != label) or (allowed is not None and lab not in allowed):
+                continue
+            target = [0.0] * n
+            ok = True
+            for j in range(n):
+                v = q[j]
+                if rev[j]:
+                    k_lo = ceil((lo[j] - v) / TWO_PI - 1e-12)
+                    k_hi = floor((hi[j] - v) / TWO_PI + 1e-12)
+                    if k_lo > k_hi:
+                        ok = False
+                        break
+                    k = min(max(round((q0[j] - v) / TWO_PI), k_lo), k_hi)
+                    target[j] = v + TWO_PI * k
+                else:
+                    if v < lo[j] - 1e-12 or v > hi[j] + 1e-12:
+                        ok = False
+                        break
+                    target[j] = v
+            if not ok:
+                continue
+            if self._swivel_joint:
+                v = q[0]
+                k_lo = ceil((lo[0] - v) / TWO_PI - 1e-12)
+                k_hi = floor((hi[0] - v) / TWO_PI + 1e-12)
+                up = max(ceil((q0[0] - 1e-12 - v) / TWO_PI), k_lo)
+                down = min(floor((q0[0] + 1e-12 - v) / TWO_PI), k_hi)
+                options = []
+                ups = (up <= k_hi, v + TWO_PI * up)
+                downs = (down >= k_lo, v + TWO_PI * down)
+                ccw, cw = (ups, downs) if self._sign > 0 else (downs, ups)
+                if swivel in ("any", "ccw") and ccw[0]:
+                    options.append(("ccw", ccw[1]))
+                if swivel in ("any", "cw") and cw[0]:
+                    options.append(("cw", cw[1]))
+                for direction, base in options:
+                    t = list(target)
+                    t[0] = base
+                    out.append((t, lab, direction, self._duration_list(t)))
+            else:
+                out.append((target, lab, "none", self._duration_list(target)))
+        return out
+
+    def _duration_list(self, target: list) -> float:
+        if not self._trapezoid:
+            return float(self.timing.duration(self.q0, np.array(target), self.v0))
+        worst = 0.0
+        sqrt = math.sqrt
+        for tj, qj, vj, aj, lim in zip(target, self._q0_l, self._v_l, self._a_l, self._v2a_l):
+            d = abs(tj - qj)
+            t = 2.0 * sqrt(d / aj) if d < lim else d / vj + vj / aj
+            if t > worst:
+                worst = t
+        return worst
+
     def _durations(self, T: np.ndarray) -> np.ndarray:
         if self._trapezoid:
             d = np.abs(T - self.q0)
@@ -235,42 +341,39 @@ class ArrivalModel:
         return np.array([float(self.timing.duration(self.q0, row, self.v0)) for row in T])
 
     # ------------------------------------------------------------------ records
-    def _record(self, s: float, T, L, D, dur, i: int | None, reason: str) -> RobotArrival:
-        if i is None:
-            return RobotArrival(s, math.inf, math.inf, None, "none", reason)
-        q = np.array(T[i], dtype=float)
+    def _record(self, s: float, cand) -> RobotArrival:
+        target, label, direction, d = cand
+        q = np.array(target, dtype=float)
         q.setflags(write=False)
-        label, direction = int(L[i]), str(D[i])
-        swivel = direction if abs(q[0] - self.q0[0]) >= 1e-12 else "none"
-        d = float(dur[i])
+        swivel = direction if abs(target[0] - self._q0_l[0]) >= 1e-12 else "none"
         return RobotArrival(s, self.t_now + d, d, q, swivel, "", branch_name(label), (label, direction))
 
-    def _solve(self, s: float):
-        s = float(s)
+    def _solve(self, s: float) -> list:
         if math.isnan(s):
             raise InvalidInput("belt coordinate s is NaN")
-        return self.backend.solve(s)
+        return self.backend.solve_list(s)
 
     def arrival(self, s: float, swivel: str | None = None) -> RobotArrival:
         """The fastest admissible arrival at ``s`` [m] (cached per (s, swivel))."""
-        key = (float(s), swivel)
+        s = float(s)
+        key = (s, swivel)
         with self._lock:
             hit = self._cache.get(key)
             if hit is not None:
                 self._cache.move_to_end(key)
                 return hit
-        Q, labels = self._solve(s)
-        if len(Q) == 0:
-            rec = RobotArrival(float(s), math.inf, math.inf, None, "none", "grasp pose out of the arm's reach")
+        sols = self._solve(s)
+        if not sols:
+            rec = RobotArrival(s, math.inf, math.inf, None, "none", "grasp pose out of the arm's reach")
         else:
-            T, L, D, dur = self.candidates(Q, labels, swivel)
-            if len(T) == 0:
+            cands = self.candidates_list(sols, swivel)
+            if not cands:
                 rule = swivel or self.swivel
                 why = "every IK solution violates a joint limit" if self.branch == "any" else \
                     "the start configuration's IK branch is out of reach or violates a joint limit"
-                rec = RobotArrival(float(s), math.inf, math.inf, None, "none", why + ("" if rule == "any" else f" for swivel {rule}"))
+                rec = RobotArrival(s, math.inf, math.inf, None, "none", why + ("" if rule == "any" else f" for swivel {rule}"))
             else:
-                rec = self._record(float(s), T, L, D, dur, int(np.argmin(dur)), "")
+                rec = self._record(s, min(cands, key=lambda c: c[3]))
         self._remember(key, rec)
         return rec
 
@@ -282,23 +385,19 @@ class ArrivalModel:
 
     def arrival_on(self, s: float, key: tuple) -> RobotArrival:
         """The arrival at ``s`` [m] on one curve ``key = (branch label, direction)``."""
-        ck = (float(s), "curve", key)
+        s = float(s)
+        ck = (s, "curve", key)
         with self._lock:
             hit = self._cache.get(ck)
             if hit is not None:
                 return hit
-        Q, labels = self._solve(s)
-        rec = None
-        if len(Q):
-            sel = labels == key[0]
-            if sel.any():
-                T, L, D, dur = self.candidates(Q[sel], labels[sel], key[1] if key[1] != "none" else None)
-                for i in range(len(T)):
-                    if D[i] == key[1]:
-                        rec = self._record(float(s), T, L, D, dur, i, "")
-                        break
-        if rec is None:
-            rec = RobotArrival(float(s), math.inf, math.inf, None, "none", f"curve {branch_name(key[0])}/{key[1]} does not reach s")
+        label, direction = key
+        cands = self.candidates_list(self._solve(s), None if direction == "none" else direction, label)
+        best = min((c for c in cands if c[2] == direction), key=lambda c: c[3], default=None)
+        if best is None:
+            rec = RobotArrival(s, math.inf, math.inf, None, "none", f"curve {branch_name(label)}/{direction} does not reach s")
+        else:
+            rec = self._record(s, best)
         self._remember(ck, rec)
         return rec
 
@@ -347,6 +446,102 @@ class ArrivalModel:
             parts.append(keep[ok_cw])
         return np.concatenate(parts)
 
+    # ------------------------------------------------------------------ joint-limit slack
+    def _band(self, j: int, direction: str) -> tuple[float, float]:
+        """The interval a joint's target must lie in: its limits, cut at the start angle for a
+        base joint under a turning direction (ccw: at or beyond it in the ccw sense)."""
+        lo, hi = self._lo_l[j], self._hi_l[j]
+        if j == 0 and self._swivel_joint and direction in ("ccw", "cw"):
+            up = (direction == "ccw") == (self._sign > 0)
+            return (self._q0_l[0], hi) if up else (lo, self._q0_l[0])
+        return lo, hi
+
+    def slack(self, q, direction: str, held=None) -> float:
+        """Joint-limit slack of a raw IK solution ``q`` for a curve direction: the largest
+        distance [rad or m] by which every joint's target stays inside its band, negative by how
+        far the worst joint is outside. Continuous along the belt, so its zeros are the curve's
+        limit edges. ``held``: per-joint 2*pi multiples to use (default: each joint's best)."""
+        worst = math.inf
+        for j in range(len(q)):
+            a, b = self._band(j, direction)
+            v = q[j]
+            if self._rev_l[j]:
+                k = held[j] if held is not None else round((0.5 * (a + b) - v) / TWO_PI)
+                v = v + TWO_PI * k
+            m = min(v - a, b - v)
+            if m < worst:
+                worst = m
+        return worst
+
+    def _slack_rows(self, Q: np.ndarray, direction: str) -> np.ndarray:
+        """:meth:`slack` of every row of ``Q`` (best multiples), vectorised."""
+        n = Q.shape[1]
+        bands = np.array([self._band(j, direction) for j in range(n)])
+        a, b = bands[:, 0], bands[:, 1]
+        k = np.round((0.5 * (a + b) - Q) / TWO_PI)
+        V = np.where(self._rev, Q + TWO_PI * k, Q)
+        return np.minimum(V - a, b - V).min(axis=1)
+
+    def raw_on(self, s: float, label: int):
+        """The raw IK solution (list) with branch ``label`` at ``s`` [m], or None."""
+        for q, lab in self._solve(float(s)):
+            if lab == label:
+                return q
+        return None
+
+    def _directions(self) -> tuple:
+        if not self._swivel_joint:
+            return ("none",)
+        return {"any": ("ccw", "cw"), "ccw": ("ccw",), "cw": ("cw",)}[self.swivel]
+
+    def _held(self, q_raw, target) -> list:
+        return [round((t - v) / TWO_PI) if r else 0 for t, v, r in zip(target, q_raw, self._rev_l)]
+
+    def _limit_root(self, key: tuple, x_in: float, x_out: float, held, xtol: float) -> tuple[float | None, int]:
+        """Illinois (regula falsi) on the held-multiple slack between a point on the curve
+        (slack >= 0) and one outside (slack < 0): the last point on the curve, to ``xtol``.
+        None (with the evaluations spent) if ``x_out`` has no IK solution or positive slack."""
+        label, direction = key
+        q_in, q_out = self.raw_on(x_in, label), self.raw_on(x_out, label)
+        spent = 2
+        if q_in is None or q_out is None:
+            return None, spent
+        f_in, f_out = self.slack(q_in, direction, held), self.slack(q_out, direction, held)
+        if not (f_in >= 0 > f_out):
+            return None, spent
+        a, fa, b, fb = x_in, f_in, x_out, f_out
+        side = 0
+        while abs(b - a) > xtol:
+            x = b - fb * (b - a) / (fb - fa)
+            lo_, hi_ = min(a, b), max(a, b)
+            if not (lo_ < x < hi_) or min(x - lo_, hi_ - x) < 0.01 * xtol:
+                x = 0.5 * (a + b)
+            q = self.raw_on(x, label)
+            spent += 1
+            if q is None:  # the branch ends inside the cell (reach): plain bisection from here
+                b, fb = x, -math.inf
+                while abs(b - a) > xtol:
+                    m = 0.5 * (a + b)
+                    qm = self.raw_on(m, label)
+                    spent += 1
+                    if qm is not None and self.slack(qm, direction, held) >= 0:
+                        a = m
+                    else:
+                        b = m
+                return a, spent
+            fx = self.slack(q, direction, held)
+            if fx >= 0:
+                a, fa = x, fx
+                if side == 1:
+                    fb *= 0.5
+                side = 1
+            else:
+                b, fb = x, fx
+                if side == -1:
+                    fa *= 0.5
+                side = -1
+        return a, spent
+
     # ------------------------------------------------------------------ table and pieces
     def _table_key(self) -> tuple:
         v0 = None if self.v0 is None else tuple(np.asarray(self.v0).tolist())
@@ -369,45 +564,135 @@ class ArrivalModel:
         durations: dict = {}
         targets: dict = {}
         nq = self.q0.size
-        for i, (Q, L) in enumerate(zip(Qs, Ls)):
-            if not len(Q):
-                continue
+        rows = [(Q, L, np.full(len(Q), i)) for i, (Q, L) in enumerate(zip(Qs, Ls)) if len(Q)]
+        if rows:
+            Q = np.vstack([r[0] for r in rows])
+            L = np.concatenate([r[1] for r in rows])
+            own = np.concatenate([r[2] for r in rows])
             T, Lc, D, dur = self.candidates(Q, L)
-            for j in range(len(T)):
+            owner = own[self.candidates_index(Q, L)]
+            for j in np.argsort(dur)[::-1]:  # slowest first: the faster of two same-label rows wins
                 k = (int(Lc[j]), str(D[j]))
                 if k not in durations:
                     durations[k] = np.full(n, math.inf)
                     targets[k] = np.full((n, nq), np.nan)
-                if dur[j] < durations[k][i]:  # two solutions with one label (a singular pose): the faster
-                    durations[k][i] = dur[j]
-                    targets[k][i] = T[j]
-        table = ArrivalTable(s, durations, targets)
+                durations[k][owner[j]] = dur[j]
+                targets[k][owner[j]] = T[j]
+        slack: dict = {}
+        if rows:
+            allowed = self._allowed_labels(L)
+            for direction in self._directions():
+                sl = self._slack_rows(Q, direction)
+                for j in np.nonzero(allowed)[0]:
+                    k = (int(L[j]), direction)
+                    arr = slack.setdefault(k, np.full(n, np.nan))
+                    arr[own[j]] = sl[j] if np.isnan(arr[own[j]]) else max(arr[own[j]], sl[j])
+        table = ArrivalTable(s, durations, targets, slack)
         pieces = []
         for k in sorted(durations):
-            pieces.extend(_split_pieces(k, durations[k], targets[k]))
+            pieces.extend(_split_pieces(k, durations[k], targets[k], self._lo, self._hi, self._rev, self._swivel_joint))
+        extra = 0
+        for k in sorted(slack):
+            found, spent = self._islands(k, s, slack[k])
+            pieces.extend(found)
+            extra += spent
         pieces.sort(key=lambda p: (p.first, p.key))
         table.pieces = pieces
+        table.extra_evaluations = extra
         if len(self._shared) > 64:
             self._shared.clear()
         self._shared[key] = table
         return table, True
 
+    def _islands(self, key: tuple, s: np.ndarray, sl: np.ndarray) -> tuple[list, int]:
+        """Pieces of curve ``key`` lying wholly between two nodes where a joint grazes its band
+        (slack < 0 at every node, with a local maximum close enough to 0 that it may peak above
+        0 in between): found by a golden-section search for the slack's maximum, their ends by
+        :meth:`_limit_root`. Returns the pieces and the point evaluations spent."""
+        label, direction = key
+        out, spent = [], 0
+        n = s.size
+        for i in range(n):
+            if not (np.isfinite(sl[i]) and sl[i] < 0):
+                continue
+            nb = [j for j in (i - 1, i + 1) if 0 <= j < n and np.isfinite(sl[j])]
+            if not nb or any(sl[j] > sl[i] for j in nb):
+                continue
+            if sl[i] + 1.5 * max(abs(sl[i] - sl[j]) for j in nb) < 0:
+                continue
+            a, b = float(s[max(i - 1, 0)]), float(s[min(i + 1, n - 1)])
+
+            def f(x):
+                q = self.raw_on(x, label)
+                return (-math.inf, None) if q is None else (self.slack(q, direction), q)
+
+            inv = (math.sqrt(5.0) - 1.0) / 2.0
+            c, d = b - inv * (b - a), a + inv * (b - a)
+            (fc, qc), (fd, qd) = f(c), f(d)
+            spent += 2
+            hit = None
+            while b - a > 1e-9:
+                if fc >= 0:
+                    hit = (c, qc)
+                    break
+                if fd >= 0:
+                    hit = (d, qd)
+                    break
+                if fc > fd:
+                    b, d, fd, qd = d, c, fc, qc
+                    c = b - inv * (b - a)
+                    fc, qc = f(c)
+                else:
+                    a, c, fc, qc = c, d, fd, qd
+                    d = a + inv * (b - a)
+                    fd, qd = f(d)
+                spent += 1
+            if hit is None:
+                continue
+            m, qm = hit
+            target = self.arrival_on(m, key)
+            spent += 1
+            if not target.reachable:
+                continue
+            held = self._held(qm, target.q)
+            lo_x, n1 = self._limit_root(key, m, float(s[max(i - 1, 0)]), held, EDGE_XTOL)
+            hi_x, n2 = self._limit_root(key, m, float(s[min(i + 1, n - 1)]), held, EDGE_XTOL)
+            spent += n1 + n2
+            first = i - 1 if m < s[i] else i
+            out.append(Piece(key, max(first, 0), max(first, 0), max(first, 0), min(first + 1, n - 1),
+                             lo_x if lo_x is not None else m, hi_x if hi_x is not None else m, m))
+        return out, spent
+
     def locate_edge(self, piece: Piece, side: str, table: ArrivalTable, xtol: float = EDGE_XTOL) -> tuple[float, int]:
-        """The exact end of ``piece`` on ``side`` ("left"/"right"), located by bisection
-        between its end node and the node outside, to ``xtol`` [m]: the last belt coordinate
-        still on the piece, and the number of t_r evaluations spent."""
+        """The exact end of ``piece`` on ``side`` ("left"/"right") to ``xtol`` [m]: the last
+        belt coordinate still on the piece, and the number of point evaluations spent.
+
+        A joint-limit or turning-direction edge is the zero of the (continuous) slack with the
+        end node's 2*pi multiples held, found by regula falsi; a reach edge or a break where
+        the target jumps (a label swap at a singularity) by bisection on "reachable and nearer
+        the end node's target than the outside node's"."""
         if side == "left":
-            inside, outside = piece.first, piece.left_out
+            inside, outside, exact = piece.first, piece.left_out, piece.lo_exact
         else:
-            inside, outside = piece.last, piece.right_out
+            inside, outside, exact = piece.last, piece.right_out, piece.hi_exact
+        if exact is not None:
+            return exact, 0
         a = float(table.s[inside])
         if outside is None:
             return a, 0
         b = float(table.s[outside])
         T_in = table.targets[piece.key][inside]
         T_out = table.targets[piece.key][outside]
-        has_out = bool(np.all(np.isfinite(T_out)))
         spent = 0
+        if not bool(np.all(np.isfinite(T_out))):
+            q_in = self.raw_on(a, piece.key[0])
+            spent += 1
+            if q_in is not None:
+                x, n = self._limit_root(piece.key, a, b, self._held(q_in, T_in), xtol)
+                spent += n
+                if x is not None:
+                    return x, spent
+        has_out = bool(np.all(np.isfinite(T_out)))
         while abs(b - a) > xtol:
             m = 0.5 * (a + b)
             if not (min(a, b) < m < max(a, b)):

@@ -259,6 +259,10 @@ class NumericBranchIK:
             return self._none
         return sol.q.reshape(1, -1), np.array([-1])
 
+    def solve_list(self, s: float) -> list[tuple[list[float], int]]:
+        sol = self.grasp.solve(s)
+        return [(sol.q.tolist(), -1)] if sol.success else []
+
     def solve_many(self, s) -> tuple[list, list]:
         out = [self.solve(x) for x in np.asarray(s, dtype=float).reshape(-1)]
         return [o[0] for o in out], [o[1] for o in out]
@@ -291,13 +295,11 @@ class AnalyticBranchIK:
     def solve(self, s: float) -> tuple[np.ndarray, np.ndarray]:
         return self.ik.solve(self.pose(s))
 
+    def solve_list(self, s: float) -> list[tuple[list[float], int]]:
+        return self.ik.solve_list(self.pose(s))
+
     def solve_many(self, s) -> tuple[list, list]:
-        Qs, Ls = [], []
-        for x in np.asarray(s, dtype=float).reshape(-1):
-            Q, L = self.ik.solve(self.pose(x))
-            Qs.append(Q)
-            Ls.append(L)
-        return Qs, Ls
+        return self.ik.solve_many([self.pose(x) for x in np.asarray(s, dtype=float).reshape(-1)])
 
     def start_labels(self, q0) -> frozenset:
         return self.ik.start_labels(q0, self.robot.fk(q0).homogeneous)

@@ -2,7 +2,8 @@
 
 Every preset uses the shipped UR5 and the same belt: a line 0.45 m in front of the base (the arm
 faces -x at joint zero), running in +y, tracking window s in [-0.4, 0.4] m, grasp 0.1 m above the
-belt. Start poses are computed here by IK (tool pointing down, 0.15 m above the belt), rounded,
+belt. The paper's cases (Fig. 5) keep the start configuration's IK branch (``"branch": "start"``);
+``rear-center-any-branch`` lets the planner pick any branch. Start poses are computed here by IK (tool pointing down, 0.15 m above the belt), rounded,
 and written into the files, so loading a preset does no set-up IK beyond the planner's own.
 """
 
@@ -35,7 +36,7 @@ def start_pose(x: float, y: float, base_turn: float = 0.0) -> list[float]:
     return [round(float(v), 4) for v in q]
 
 
-def preset(name, description, q0, speed, s_detect, t_detect=0.0, t_now=0.0, swivel="any"):
+def preset(name, description, q0, speed, s_detect, t_detect=0.0, t_now=0.0, swivel="any", branch="start"):
     return {
         "name": name,
         "description": description,
@@ -45,6 +46,7 @@ def preset(name, description, q0, speed, s_detect, t_detect=0.0, t_now=0.0, swiv
         "conveyor": dict(CONVEYOR, speed=speed),
         "object": {"s_detect": s_detect, "t_detect": t_detect},
         "swivel": swivel,
+        "branch": branch,
         "timing": "trapezoid",
     }
 
@@ -61,6 +63,8 @@ def main() -> None:
         preset("rear-center", "tool behind the robot: two swivel curves, the earlier catch wins (Fig. 4d/5d)", rear, 0.8, -1.2),
         preset("rear-center-cw", "rear start, base forced to turn clockwise (one curve of Fig. 5d)", rear, 0.8, -1.2, swivel="cw"),
         preset("rear-center-ccw", "rear start, base forced to turn counter-clockwise (the other curve of Fig. 5d)", rear, 0.8, -1.2, swivel="ccw"),
+        preset("rear-center-any-branch", "rear start, every IK branch: a shoulder-back configuration catches earlier than Fig. 5d's",
+               rear, 0.8, -1.2, branch="any"),
         preset("too-fast", "rear start, belt at 1.5 m/s: t_r > t_o everywhere, no solution (Fig. 5e)", rear, 1.5, -0.4),
     ]
     OUT.mkdir(exist_ok=True)
