@@ -301,6 +301,12 @@ class AnalyticIK:
         wrist = A * np.cos(q5) + B * np.sin(q5) + C
         return np.stack([shoulder, elbow, wrist], axis=1)
 
+    def flag_scales(self, pose: np.ndarray) -> np.ndarray:
+        """Magnitudes (3,) that normalise the three flag values of solutions of ``pose``."""
+        pw = pose[:3, :3] @ self._pw_tool + pose[:3, 3] - self._p1
+        a, b = float(np.dot(self._n0, pw)), float(np.dot(self._m0, pw))
+        return np.array([math.hypot(a, b) + 1e-300, sum(map(abs, self._elbow)) + 1e-300, sum(map(abs, self._wrist)) + 1e-300])
+
     def labels(self, Q: np.ndarray, pose: np.ndarray) -> np.ndarray:
         f = self.flags(Q, pose)
         return (4 * (f[:, 0] < 0) + 2 * (f[:, 1] < 0) + (f[:, 2] < 0)).astype(int)

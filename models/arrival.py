@@ -114,6 +114,7 @@ class ArrivalTable:
         targets: curve key -> joint targets at the nodes (n, nq) (NaN rows where absent).
         slack: curve key -> joint-limit slack at the nodes (see :meth:`ArrivalModel.slack`;
             NaN where the branch has no IK solution).
+        raws: curve key -> the raw IK solutions at the nodes (n, nq) (NaN rows where absent).
         pieces: the curves' pieces, in order of their first node.
     """
 
@@ -121,6 +122,7 @@ class ArrivalTable:
     durations: dict
     targets: dict
     slack: dict = field(default_factory=dict)
+    raws: dict = field(default_factory=dict)
     pieces: list = field(default_factory=list)
     extra_evaluations: int = 0
 
@@ -137,7 +139,7 @@ def _continuous(T_a: np.ndarray, T_b: np.ndarray, lo: np.ndarray, hi: np.ndarray
 
     A target change larger than JUMP breaks it, except where a non-base revolute joint's nearest
     representative switches from one side of the start angle to the other with both
-    representatives within the limits: the joint's travel is the same either way there, so t_r
+    representatives within the limits at both nodes: the joint's travel is the same either way there, so t_r
     (the minimum over representatives) is continuous. A base joint under a turning direction
     rule, a limit-forced switch or a label swap at a singularity are real breaks."""
     dq = T_b - T_a
@@ -149,7 +151,8 @@ def _continuous(T_a: np.ndarray, T_b: np.ndarray, lo: np.ndarray, hi: np.ndarray
             return False
         k = round(dq[j] / TWO_PI)
         held = T_b[j] - TWO_PI * k  # node b's angle on node a's representative
-        if k == 0 or abs(held - T_a[j]) >= JUMP or not (lo[j] <= held <= hi[j]):
+        ahead = T_a[j] + TWO_PI * k  # node a's angle on node b's representative
+        if k == 0 or abs(held - T_a[j]) >= JUMP or not (lo[j] <= held <= hi[j] and lo[j] <= ahead <= hi[j]):
             return False
     return True
 
@@ -497,39 +500,51 @@ class ArrivalModel:
     def _held(self, q_raw, target) -> list:
         return [round((t - v) / TWO_PI) if r else 0 for t, v, r in zip(target, q_raw, self._rev_l)]
 
-    def _limit_root(self, key: tuple, x_in: float, x_out: float, held, xtol: float) -> tuple[float | None, int]:
+    def _limit_root(self, key: tuple, x_in: float, x_out: float, held, xtol: float, q_in=None, q_out=None,
+                    sign: float = 1.0) -> tuple[float | None, int]:
         """Illinois (regula falsi) on the held-multiple slack between a point on the curve
-        (slack >= 0) and one outside (slack < 0): the last point on the curve, to ``xtol``.
-        None (with the evaluations spent) if ``x_out`` has no IK solution or positive slack."""
+        (slack >= 0) and one outside (slack < 0): the last point on the curve, within ``xtol``
+        [m] of the first point off it. None if ``x_out`` has no IK solution or slack >= 0.
+        ``q_in``, ``q_out``: the raw solutions at the two points if known (not re-evaluated).
+        ``sign=-1``: the root of minus the slack (where the outside's multiples come in).
+        Returns it with the point evaluations spent."""
         label, direction = key
-        q_in, q_out = self.raw_on(x_in, label), self.raw_on(x_out, label)
-        spent = 2
+        spent = 0
+        if q_in is None:
+            q_in, spent = self.raw_on(x_in, label), spent + 1
+        if q_out is None:
+            q_out, spent = self.raw_on(x_out, label), spent + 1
         if q_in is None or q_out is None:
             return None, spent
-        f_in, f_out = self.slack(q_in, direction, held), self.slack(q_out, direction, held)
-        if not (f_in >= 0 > f_out):
+        a, fa = x_in, sign * self.slack(q_in, direction, held)
+        b, fb = x_out, sign * self.slack(q_out, direction, held)
+        if not (fa >= 0 > fb):
             return None, spent
-        a, fa, b, fb = x_in, f_in, x_out, f_out
         side = 0
         while abs(b - a) > xtol:
             x = b - fb * (b - a) / (fb - fa)
-            lo_, hi_ = min(a, b), max(a, b)
-            if not (lo_ < x < hi_) or min(x - lo_, hi_ - x) < 0.01 * xtol:
+            step = 0.45 * xtol
+            if not (min(a, b) < x < max(a, b)):
                 x = 0.5 * (a + b)
+            # Close the bracket from the converging side instead of creeping towards the root.
+            if abs(x - a) < step:
+                x = a + math.copysign(step, b - a)
+            elif abs(x - b) < step:
+                x = b - math.copysign(step, b - a)
             q = self.raw_on(x, label)
             spent += 1
             if q is None:  # the branch ends inside the cell (reach): plain bisection from here
-                b, fb = x, -math.inf
+                b = x
                 while abs(b - a) > xtol:
                     m = 0.5 * (a + b)
                     qm = self.raw_on(m, label)
                     spent += 1
-                    if qm is not None and self.slack(qm, direction, held) >= 0:
+                    if qm is not None and sign * self.slack(qm, direction, held) >= 0:
                         a = m
                     else:
                         b = m
                 return a, spent
-            fx = self.slack(q, direction, held)
+            fx = sign * self.slack(q, direction, held)
             if fx >= 0:
                 a, fa = x, fx
                 if side == 1:
@@ -540,6 +555,57 @@ class ArrivalModel:
                 if side == -1:
                     fa *= 0.5
                 side = -1
+        return a, spent
+
+    def _reach_root(self, key: tuple, x_in: float, x_out: float, xtol: float, x_deep: float | None = None
+                    ) -> tuple[float | None, int]:
+        """The reach edge of curve ``key`` between ``x_in`` (its IK branch exists) and ``x_out``
+        (it does not): where the branch merges with another, its squared distance to the
+        singularity (:meth:`AnalyticBranchIK.singularity_distance`, ~linear in s there) falls to
+        0. Each step extrapolates that distance linearly from the last two points on the branch
+        and probes just short of the predicted edge (an overshoot makes the next probe more
+        cautious), closing the bracket from the converging side. ``x_deep``: a second point on
+        the branch, farther from the edge. None without a closed-form IK. Returns the last point
+        on the branch and the evaluations spent."""
+        dist = getattr(self.backend, "singularity_distance", None)
+        if dist is None:
+            return None, 0
+        label = key[0]
+        f_a = dist(x_in, label)
+        spent = 1
+        if f_a is None:
+            return None, spent
+        a, b = x_in, x_out
+        prev = None
+        if x_deep is not None:
+            f_d = dist(x_deep, label)
+            spent += 1
+            if f_d is not None:
+                prev = (x_deep, f_d)
+        shrink = 1e-3
+        while abs(b - a) > xtol:
+            x = None
+            if prev is not None and f_a != prev[1]:
+                x_star = a - f_a * (a - prev[0]) / (f_a - prev[1])
+                if min(a, b) < x_star < max(a, b) or x_star == b:
+                    x = a + (x_star - a) * (1.0 - shrink)
+                elif (x_star - a) * (b - a) > 0:  # beyond b: the edge is near b
+                    x = a + (b - a) * (1.0 - shrink)
+            if x is None:
+                x = 0.5 * (a + b)
+            step = 0.45 * xtol
+            if abs(x - a) < step:
+                x = a + math.copysign(step, b - a)
+            elif abs(x - b) < step:
+                x = b - math.copysign(step, b - a)
+            f = dist(x, label)
+            spent += 1
+            if f is not None:
+                prev, a, f_a = (a, f_a), x, f
+                shrink = max(1e-3, shrink * 0.1)
+            else:
+                b = x
+                shrink = min(0.5, shrink * 10.0)
         return a, spent
 
     # ------------------------------------------------------------------ table and pieces
@@ -579,6 +645,7 @@ class ArrivalModel:
                 durations[k][owner[j]] = dur[j]
                 targets[k][owner[j]] = T[j]
         slack: dict = {}
+        raws: dict = {}
         if rows:
             allowed = self._allowed_labels(L)
             for direction in self._directions():
@@ -586,8 +653,10 @@ class ArrivalModel:
                 for j in np.nonzero(allowed)[0]:
                     k = (int(L[j]), direction)
                     arr = slack.setdefault(k, np.full(n, np.nan))
-                    arr[own[j]] = sl[j] if np.isnan(arr[own[j]]) else max(arr[own[j]], sl[j])
-        table = ArrivalTable(s, durations, targets, slack)
+                    if np.isnan(arr[own[j]]) or sl[j] > arr[own[j]]:
+                        arr[own[j]] = sl[j]
+                        raws.setdefault(k, np.full((n, nq), np.nan))[own[j]] = Q[j]
+        table = ArrivalTable(s, durations, targets, slack, raws)
         pieces = []
         for k in sorted(durations):
             pieces.extend(_split_pieces(k, durations[k], targets[k], self._lo, self._hi, self._rev, self._swivel_joint))
@@ -621,6 +690,10 @@ class ArrivalModel:
             if sl[i] + 1.5 * max(abs(sl[i] - sl[j]) for j in nb) < 0:
                 continue
             a, b = float(s[max(i - 1, 0)]), float(s[min(i + 1, n - 1)])
+            # Slope bound of the slack [1/m] (twice the steepest change between the nodes here):
+            # stop once even that slope cannot lift the best value found above 0.
+            h = float(s[1] - s[0]) if n > 1 else 1.0
+            slope = 2.0 * max(abs(sl[i] - sl[j]) for j in nb) / h
 
             def f(x):
                 q = self.raw_on(x, label)
@@ -631,7 +704,7 @@ class ArrivalModel:
             (fc, qc), (fd, qd) = f(c), f(d)
             spent += 2
             hit = None
-            while b - a > 1e-9:
+            while b - a > 1e-9 and max(fc, fd) + slope * (b - a) >= 0:
                 if fc >= 0:
                     hit = (c, qc)
                     break
@@ -684,14 +757,39 @@ class ArrivalModel:
         T_in = table.targets[piece.key][inside]
         T_out = table.targets[piece.key][outside]
         spent = 0
-        if not bool(np.all(np.isfinite(T_out))):
-            q_in = self.raw_on(a, piece.key[0])
-            spent += 1
-            if q_in is not None:
-                x, n = self._limit_root(piece.key, a, b, self._held(q_in, T_in), xtol)
+        raw = table.raws.get(piece.key)
+        if raw is not None and np.all(np.isfinite(raw[outside])) and np.all(np.isfinite(raw[inside])):
+            q_in, q_out = raw[inside].tolist(), raw[outside].tolist()
+            x, n = self._limit_root(piece.key, a, b, self._held(q_in, T_in.tolist()), xtol, q_in, q_out)
+            spent += n
+            if x is not None:
+                return x, spent
+            if np.all(np.isfinite(T_out)):
+                # The target switched to other multiples coming into the limits (a limit-forced
+                # switch): where they come in, checked on both sides of it.
+                x, n = self._limit_root(piece.key, a, b, self._held(q_out, T_out.tolist()), xtol, q_in, q_out, -1.0)
                 spent += n
                 if x is not None:
-                    return x, spent
+                    step = math.copysign(xtol, b - a)
+                    sides = []
+                    for y in (x - step, x, x + step):
+                        r = self.arrival_on(y, piece.key)
+                        if not r.reachable:
+                            sides.append(None)
+                            continue
+                        d_in, d_out = float(np.max(np.abs(r.q - T_in))), float(np.max(np.abs(r.q - T_out)))
+                        sides.append(d_in < d_out)
+                    spent += 3
+                    for y, s0, s1 in ((x - step, sides[0], sides[1]), (x, sides[1], sides[2])):
+                        if s0 is True and s1 is False:
+                            return y, spent
+        elif raw is not None and not np.all(np.isfinite(raw[outside])):
+            deep = inside + (1 if side == "left" else -1)
+            x_deep = float(table.s[deep]) if piece.first <= deep <= piece.last else None
+            x, n = self._reach_root(piece.key, a, b, xtol, x_deep)
+            spent += n
+            if x is not None and self.arrival_on(x, piece.key).reachable:
+                return x, spent
         has_out = bool(np.all(np.isfinite(T_out)))
         while abs(b - a) > xtol:
             m = 0.5 * (a + b)

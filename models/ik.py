@@ -303,3 +303,15 @@ class AnalyticBranchIK:
 
     def start_labels(self, q0) -> frozenset:
         return self.ik.start_labels(q0, self.robot.fk(q0).homogeneous)
+
+    def singularity_distance(self, s: float, label: int) -> float | None:
+        """How far the solution with ``label`` at ``s`` is from merging with another one: the
+        smallest of its three normalised flag values (see :meth:`AnalyticIK.flags`), squared,
+        which falls linearly to 0 at a reach edge; None if there is no such solution."""
+        pose = self.pose(s)
+        Q, L = self.ik.solve(pose)
+        sel = L == label
+        if not sel.any():
+            return None
+        f = self.ik.flags(Q[sel][:1], pose)[0]
+        return float(np.min(np.abs(f) / self.ik.flag_scales(pose))) ** 2
