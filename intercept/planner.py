@@ -10,7 +10,8 @@ import numpy as np
 
 from intercept.exceptions import InvalidInput, UnknownName
 from intercept.models.scenario import Scenario
-from intercept.search import first_crossing_tabulated
+from intercept.search import earliest_on_pieces
+from intercept.search.pieces import Piece as SearchPiece
 
 from .solution import Mode, PointAssessment, PointMode, Solution, Status
 
@@ -98,124 +99,70 @@ def _no_solution(method, t0, window, message, evaluations=0, iterations=0, detai
     )
 
 
-class _Counted:
-    """t_r on one curve of the arrival model, counting every evaluation (edge location included)."""
-
-    def __init__(self, model, key):
-        self.model, self.key, self.calls = model, key, 0
-
-    def arrival(self, s: float):
-        self.calls += 1
-        return self.model.arrival_on(s, self.key)
-
-    def __call__(self, s: float) -> float:
-        return self.arrival(s).time
-
-
-def _piece_plan(table, piece, window, t_now: float, c1: float, c2: float):
-    """What the table says of one piece inside ``window``.
-
-    Returns None if the piece cannot hold a catch (t_r quasi-convex on it, see
-    :mod:`intercept.search.tabulated`), else ``(lower bound [m] of its earliest catch, indices
-    of its nodes inside the window, search the cell at its left end?, at its right end?)``.
-    The end cells can hold the catch only where t_r falls towards that end (or the robot is
-    already early at the first node)."""
+def _search_pieces(scenario: Scenario, window: tuple[float, float]):
+    """The arrival model's pieces inside ``window`` as plain search pieces (curve callables,
+    tabulated values, exact-edge locators), and whether the table was built by this call."""
+    am = scenario.arrival_model
+    table, built = am.table()
     lo, hi = window
-    if piece.island:
-        if piece.hi_exact <= lo or piece.lo_exact >= hi:
-            return None
-        return (max(lo, piece.lo_exact), [], True, True)
-    s = table.s
-    d = table.durations[piece.key]
-    left_out = s[piece.left_out] if piece.left_out is not None else -math.inf
-    right_out = s[piece.right_out] if piece.right_out is not None else math.inf
-    if right_out <= lo or left_out >= hi:
-        return None
-    lb0 = max(lo, left_out)
-    idx = [i for i in range(piece.first, piece.last + 1) if lo < s[i] < hi]
-    if not idx:  # the window meets the piece between two nodes only
-        return (lb0, idx, True, True)
-    g = [c1 * s[i] + c2 - (t_now + d[i]) for i in idx]
-    left_cell = g[0] >= 0 or len(idx) == 1 or d[idx[0]] <= d[idx[1]]
-    right_cell = len(idx) == 1 or d[idx[-1]] <= d[idx[-2]]
-    first_ok = next((k for k, v in enumerate(g) if v >= 0), None)
-    if left_cell:
-        return (lb0, idx, True, right_cell)
-    if first_ok is not None:
-        return (s[idx[first_ok - 1]], idx, False, right_cell)
-    best = max(range(len(g)), key=lambda k: g[k])
-    nb = [abs(g[best] - g[k]) for k in (best - 1, best + 1) if 0 <= k < len(g)]
-    if g[best] + 1.5 * max(nb) >= 0:
-        return (s[idx[best - 1]] if best > 0 else lb0, idx, False, right_cell)
-    if right_cell:
-        return (s[idx[-1]], idx, False, True)
-    return None
+    sn = table.s
+    t_now = scenario.t_now
+    out = []
+    for pc in table.pieces:
+        def t_r(x, key=pc.key):
+            return am.arrival_on(x, key).time
+
+        def edge(side, pc=pc):
+            e, n = am.locate_edge(pc, side, table)
+            return (max(e, lo) if side == "left" else min(e, hi)), n
+
+        if pc.island:
+            if pc.hi_exact <= lo or pc.lo_exact >= hi:
+                continue
+            out.append(SearchPiece(t_r, [], [], max(lo, pc.lo_exact), max(lo, pc.lo_exact), None,
+                                   min(hi, pc.hi_exact), min(hi, pc.hi_exact), None, probe=pc.probe, tag=pc))
+            continue
+        left_out = sn[pc.left_out] if pc.left_out is not None else -math.inf
+        right_out = sn[pc.right_out] if pc.right_out is not None else math.inf
+        if right_out <= lo or left_out >= hi:
+            continue
+        idx = [i for i in range(pc.first, pc.last + 1) if lo <= sn[i] <= hi]
+        d = table.durations[pc.key]
+        start_known = pc.left_out is None or lo >= sn[pc.first]
+        end_known = pc.right_out is None or hi <= sn[pc.last]
+        out.append(SearchPiece(
+            t_r, [float(sn[i]) for i in idx], [t_now + float(d[i]) for i in idx],
+            lo if start_known else None, max(lo, left_out), None if start_known else (lambda pc=pc: edge("left", pc)),
+            hi if end_known else None, min(hi, right_out), None if end_known else (lambda pc=pc: edge("right", pc)),
+            tag=pc,
+        ))
+    return out, table, built
 
 
 def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solution:
     window, why = search_window(scenario)
     if window is None:
         return _no_solution(method, t0, None, why)
-    am = scenario.arrival_model
-    table, built = am.table()
+    pieces, table, built = _search_pieces(scenario, window)
     table_evals = table.evaluations if built else 0
-    lo, hi = window
-    c1, c2 = scenario.object_line
-    t_now = scenario.t_now
-    plans = []
-    for pc in table.pieces:
-        p = _piece_plan(table, pc, window, t_now, c1, c2)
-        if p is not None:
-            plans.append((p[0], pc, p))
-    plans.sort(key=lambda x: (x[0], x[1].first))
-    if not plans and not any(True for _ in table.pieces):
+    if not table.pieces:
         return _no_solution(method, t0, window, "no IK solution of the grasp pose within the joint limits anywhere in the "
                             "window" + (" on the start configuration's branch" if scenario.branch == "start" else ""),
-                            table_evals, 0, {"table_evaluations": table_evals, "tol": tol})
-    iterates: list = []
-    searched: list = []
-    spent = 0
-    best = None  # (s, result, curve, xs)
-    for lb, pc, (_, idx, left_cell, right_cell) in plans:
-        if best is not None and lb >= best[0]:
-            break
-        curve = _Counted(am, pc.key)
-        d = table.durations.get(pc.key)
-        sn = table.s
-        left_in = pc.left_out is not None and lo < sn[pc.first]  # the piece's left edge may lie in the window
-        right_in = pc.right_out is not None and sn[pc.last] < hi
-        left, right = (lo if not left_in else None) if left_cell else sn[idx[0]], \
-            (hi if not right_in else None) if right_cell else sn[idx[-1]]
-        if left is None:  # the catch may lie at or next to the piece's left edge: locate it
-            e, n = am.locate_edge(pc, "left", table)
-            left, spent = max(e, lo), spent + n
-        if right is None:
-            e, n = am.locate_edge(pc, "right", table)
-            right, spent = min(e, hi), spent + n
-        inner = [sn[i] for i in idx] if not pc.island else [pc.probe]
-        xs = [left] + [x for x in inner if left < x < right] + [right]
-        if not right > left:
-            continue
-        known = {sn[i]: t_now + d[i] for i in idx} if d is not None else {}
-        values = [known.get(x) for x in xs]
-        res = first_crossing_tabulated(curve, c1, c2, xs, values, tol=tol, method=method)
-        spent += curve.calls
-        iterates.extend(list(p) for p in res.iterates)
-        searched.append((left, right))
-        if res.kind == "none" or res.root is None:
-            continue
-        if best is None or res.root < best[0]:
-            best = (res.root, res, curve, xs)
-    evaluations = spent + table_evals
-    base_details = {"iterates": iterates, "pieces": searched, "tol": tol, "table_evaluations": table_evals,
-                    "search_evaluations": spent}
-    if best is None:
-        msg = ("t_r > t_o over the whole searched window: the robot cannot catch the object" if searched else
-               "no branch of the IK reaches the part of the window the object has still to cross within the joint limits")
+                            table_evals, 0, {"table_evaluations": table_evals, "search_evaluations": 0, "tol": tol})
+    c1, c2 = scenario.object_line
+    found = earliest_on_pieces(pieces, c1, c2, tol=tol, method=method)
+    evaluations = found.evaluations + table_evals
+    base_details = {"iterates": [list(p) for p in found.iterates], "pieces": list(found.searched), "tol": tol,
+                    "table_evaluations": table_evals, "search_evaluations": found.evaluations,
+                    "edge_evaluations": found.edge_evaluations}
+    if found.root is None:
+        msg = ("t_r > t_o over the whole searched window: the robot cannot catch the object" if found.searched else
+               "no IK branch reaches the part of the window the object has still to cross within the joint limits")
         details = {"kind": "none", "search_status": "no_sign_change", **base_details}
         return _no_solution(method, t0, window, msg, evaluations, 0, details)
-    s_c, res, curve, xs = best
-    arr = curve.model.arrival_on(s_c, curve.key)
+    s_c, res = found.root, found.result
+    key = found.piece.tag.key
+    arr = scenario.arrival_model.arrival_on(s_c, key)
     iterations = res.search.iterations if res.search is not None else 0
     details = {
         "kind": res.kind,
@@ -223,7 +170,7 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
         "split": res.split,
         "bracket": res.bracket,
         "bracket_evaluations": res.bracket_evaluations,
-        "curve": [arr.branch, curve.key[1]],
+        "curve": [arr.branch, key[1]],
         **base_details,
     }
     if res.kind == "waiting":

@@ -7,7 +7,8 @@ at x is admissible where ``g(x) = t_o(x) - t_r(x) >= 0``; the searches stop on `
 * :func:`bisection` - Algorithm 4.1 on a given bracket;
 * :func:`improved_bisection` - Algorithm 4.2 (bisection plus chord interpolation);
 * :func:`first_crossing` - the earliest admissible x on a window, for quasi-convex ``t_r``;
-* :func:`first_crossing_tabulated` - the same when ``t_r`` is already known on a grid.
+* :func:`first_crossing_tabulated` - the same when ``t_r`` is already known on a grid;
+* :func:`earliest_on_pieces` - the earliest over several tabulated pieces (curves) of ``t_r``.
 
 Every call returns a frozen result carrying its evaluation counts and iterates. These
 functions know nothing of robots: they only take callables.
@@ -18,6 +19,7 @@ from .bracket import METHODS, first_crossing
 from .improved import improved_bisection
 from .result import CrossingResult, SearchResult, SearchStatus
 from .tabulated import first_crossing_tabulated
+from .pieces import PiecesResult, earliest_on_pieces
 
 __all__ = [
     "SearchStatus",
@@ -27,5 +29,7 @@ __all__ = [
     "improved_bisection",
     "first_crossing",
     "first_crossing_tabulated",
+    "earliest_on_pieces",
+    "PiecesResult",
     "METHODS",
 ]

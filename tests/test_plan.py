@@ -17,17 +17,20 @@ from conftest import fresh, preset
 TOL = 1e-4
 GRID = 2001
 
-# Evaluations of t_r per preset, (improved, bisection), tol = 1e-4 s: a regression guard.
-# The bracket phase (golden-section split of t_r at its minimum) is shared by both methods;
-# "too-fast" has no crossing, so no search phase runs and both counts are the bracket's.
+# Point evaluations of t_r per preset, tol = 1e-4 s: a regression guard. (table, improved
+# search, bisection search): the table is one batched evaluation of every IK branch over the
+# window (built once per robot, belt and start configuration, shared by every object; its count
+# includes the probes looking for sub-node islands); the searches are bracketed by it and count
+# every further point, exact piece edges included.
 EXPECTED_EVALUATIONS = {
-    "front-begin": (17, 23),
-    "front-center": (10, 16),
-    "front-end": (8, 14),
-    "rear-center": (17, 22),
-    "rear-center-cw": (17, 22),
-    "rear-center-ccw": (13, 21),  # ccw reaches only s >= -0.11 m (base limit): 7 evaluations locate that edge
-    "too-fast": (13, 13),
+    "front-begin": (32, 3, 8),
+    "front-center": (28, 2, 6),
+    "front-end": (32, 2, 8),
+    "rear-center": (28, 2, 5),
+    "rear-center-cw": (28, 2, 5),
+    "rear-center-ccw": (28, 2, 5),
+    "rear-center-any-branch": (28, 16, 47),  # 16 curves (8 branches x 2 directions)
+    "too-fast": (28, 0, 0),  # the table alone shows t_r > t_o at every node, falling nowhere
 }
 EXPECTED_STATUS = {n: ("intercept", "optimal") for n in EXPECTED_EVALUATIONS}
 EXPECTED_STATUS["too-fast"] = ("no_solution", None)
@@ -52,14 +55,19 @@ def _check_earliest(sc: Scenario, sol, tol: float = TOL):
     if sol.mode is Mode.OPTIMAL:
         assert abs(gs) <= tol
     else:
-        assert gs >= 0 and s == pytest.approx(sol.window[0])
+        # Waiting at the window's start, or at the start of a reachable piece (an exact edge).
+        assert gs >= 0
+        if s != pytest.approx(sol.window[0]):
+            before = s - 1e-8
+            assert not sc.object_arrival_time(before) >= sc.robot_arrival_time(before), f"{sc.name}: waiting at {s} but admissible before"
     earlier = not_passed & (xs < s)
     assert not np.any(g[earlier] >= tol), f"{sc.name}: admissible grid point before s = {s}"
     # FK of the joint target is the belt point (Pinocchio as reference).
     data = sc.robot.model.createData()
     pin.framesForwardKinematics(sc.robot.model, data, sol.q)
     M = data.oMf[sc.robot.model.getFrameId(sc.robot.tool_frame)]
-    np.testing.assert_allclose(M.translation, conv.grasp_position(s), atol=1e-6)
+    np.testing.assert_allclose(M.translation, conv.grasp_position(s), atol=1e-9)
+    np.testing.assert_allclose(M.rotation, conv.grasp_pose(s).rotation, atol=1e-9)
     assert sc.robot.within_limits(sol.q)
     assert sol.catch_time == pytest.approx(max(sol.robot_arrival, sol.object_arrival))
 
@@ -75,12 +83,16 @@ def test_presets_earliest_catch(preset_name, method):
 
 
 def test_evaluation_counts_are_a_regression_guard(preset_name):
-    imp = plan(fresh(preset_name), method="improved", tol=TOL)
-    bis = plan(fresh(preset_name), method="bisection", tol=TOL)
-    assert (imp.evaluations, bis.evaluations) == EXPECTED_EVALUATIONS[preset_name]
+    loaded = Scenario.preset(preset_name)  # a new table
+    imp = plan(loaded, method="improved", tol=TOL)
+    bis = plan(loaded.replace(), method="bisection", tol=TOL)  # the table is shared
+    d_imp, d_bis = imp.details, bis.details
+    assert (d_imp["table_evaluations"], d_imp["search_evaluations"], d_bis["search_evaluations"]) == EXPECTED_EVALUATIONS[preset_name]
+    assert d_bis["table_evaluations"] == 0
+    assert imp.evaluations == d_imp["table_evaluations"] + d_imp["search_evaluations"]
+    assert bis.evaluations == d_bis["search_evaluations"]
     if imp.found:
-        assert imp.evaluations < bis.evaluations
-        assert imp.details["search_evaluations"] < bis.details["search_evaluations"]
+        assert d_imp["search_evaluations"] < d_bis["search_evaluations"]
 
 
 def test_methods_agree(preset_name):
@@ -140,11 +152,9 @@ def _random_scenario(rng, k: int) -> Scenario:
     d["object"] = {"s_detect": float(rng.uniform(-1.8, -0.25)), "t_detect": 0.0}
     d["t_now"] = float(rng.uniform(0.0, 0.5))
     d["swivel"] = str(rng.choice(["any", "any", "cw", "ccw"]))
+    d["branch"] = str(rng.choice(["any", "start"]))
     d["name"] = f"random-{k}"
-    sc = Scenario.from_dict(d)
-    base = preset(starts[k % 4])
-    sc._ik = base.ik  # same robot, belt and q0: share the IK table
-    return sc
+    return Scenario.from_dict(d)
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -167,7 +177,7 @@ def test_waiting_mode_at_window_start():
     sol = plan(sc)
     assert sol.mode is Mode.WAITING and sol.s == pytest.approx(-0.4)
     assert sol.robot_arrival < sol.object_arrival == sol.catch_time
-    assert sol.evaluations == 1
+    assert sol.details["search_evaluations"] == 0  # the table already has t_r at the window's start
 
 
 def test_window_is_cut_where_the_object_has_passed():

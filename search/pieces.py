@@ -1,0 +1,176 @@
+"""The earliest admissible point over several pieces of t_r, each tabulated and quasi-convex.
+
+``t_r`` may be the minimum of several curves (IK branches, base turning directions), each finite
+and continuous only on some stretches of the belt: *pieces*. On one piece the first crossing of
+``t_o`` and that curve is found by :func:`~intercept.search.tabulated.first_crossing_tabulated`;
+the earliest catch overall is the smallest of them (``t_o`` increases along the belt, so the
+earliest point is the earliest time). Pieces are taken in the order of a lower bound of their
+first admissible point read off the table, and the walk stops as soon as no remaining piece can
+start before the best point found.
+
+A piece's ends are either known numbers (the window's bounds) or exact edges located on demand
+by a callable (an edge costs evaluations, so it is located only where the catch can lie next to
+it: at a left end when the robot is already early at the first node or t_r falls towards that
+end, at a right end only when nothing earlier was admissible and t_r falls towards it).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, List, Optional, Sequence, Tuple
+
+from .result import CrossingResult
+from .tabulated import first_crossing_tabulated
+
+__all__ = ["Piece", "PiecesResult", "earliest_on_pieces"]
+
+Edge = Callable[[], Tuple[float, int]]  # -> (exact end [m], evaluations spent)
+
+
+@dataclass
+class Piece:
+    """One curve's stretch of belt for :func:`earliest_on_pieces`.
+
+    Attributes:
+        t_r: the curve's arrival time x [m] -> [s] (+inf off the piece).
+        xs: tabulated belt coordinates [m] on the piece inside the searched window (its bounds
+            included), increasing (may be empty for a piece narrower than the table's spacing).
+        values: ``t_r`` at ``xs`` [s].
+        start: the piece's first point [m] if known, else None (``locate_start`` gives it).
+        start_bound: a lower bound [m] of its first point (the node before it, or the window's
+            start).
+        locate_start: callable returning ``(exact start [m], evaluations)``; used if ``start`` is None.
+        end, end_bound, locate_end: the same for the last point (``end_bound`` an upper bound).
+        probe: a point [m] known to lie on the piece (a piece between two nodes), or None.
+        tag: anything identifying the piece for the caller.
+    """
+
+    t_r: Callable[[float], float]
+    xs: Sequence[float]
+    values: Sequence[float]
+    start: Optional[float]
+    start_bound: float
+    locate_start: Optional[Edge]
+    end: Optional[float]
+    end_bound: float
+    locate_end: Optional[Edge]
+    probe: Optional[float] = None
+    tag: object = None
+
+
+@dataclass(frozen=True)
+class PiecesResult:
+    """Result of :func:`earliest_on_pieces`.
+
+    Attributes:
+        root: the earliest admissible belt coordinate [m], or None.
+        result: the :class:`CrossingResult` of the piece it lies on (None if nothing found).
+        piece: that :class:`Piece` (None if nothing found).
+        edge_evaluations: evaluations spent locating exact ends.
+        evaluations: every evaluation spent (the searches' and the edges').
+        searched: the intervals [m] handed to the per-piece searches, in order.
+        iterates: ``(x, t_r(x))`` of the searches' evaluations, in order.
+    """
+
+    root: Optional[float]
+    result: Optional[CrossingResult]
+    piece: Optional[Piece]
+    edge_evaluations: int
+    evaluations: int
+    searched: Tuple[Tuple[float, float], ...]
+    iterates: Tuple[Tuple[float, float], ...]
+
+
+def _outlook(p: Piece, c1: float, c2: float):
+    """(lower bound [m] of the piece's first admissible point, search the start cell?, search
+    the end cell?) read off its table, or None if the piece cannot hold a catch (t_r
+    quasi-convex on it: before its minimum t_o - t_r increases, so an admissible point before
+    the first node needs t_r falling towards the start)."""
+    xs, v = p.xs, p.values
+    if not xs:
+        return (p.start_bound if p.start is None else p.start, True, True)
+    g = [c1 * x + c2 - t for x, t in zip(xs, v)]
+    start_cell = g[0] >= 0 or len(xs) == 1 or v[0] <= v[1]
+    end_cell = len(xs) == 1 or v[-1] <= v[-2]
+    first_ok = next((k for k, gk in enumerate(g) if gk >= 0), None)
+    lb0 = p.start_bound if p.start is None else p.start
+    if start_cell:
+        return (lb0, True, end_cell)
+    if first_ok is not None:
+        return (xs[first_ok - 1], False, end_cell)
+    best = max(range(len(g)), key=lambda k: g[k])
+    change = max(abs(g[best] - g[k]) for k in (best - 1, best + 1) if 0 <= k < len(g))
+    if g[best] + 1.5 * change >= 0:  # a dip narrower than the table's spacing may reach t_o
+        return (xs[best - 1] if best > 0 else lb0, False, end_cell)
+    if end_cell:
+        return (xs[-1], False, True)
+    return None
+
+
+def earliest_on_pieces(pieces: Sequence[Piece], c1: float, c2: float, *, tol: float = 1e-4,
+                       method: str = "improved") -> PiecesResult:
+    """The earliest admissible point (``c1 x + c2 >= t_r(x)``) over ``pieces``.
+
+    Args:
+        pieces: the curves' pieces inside the searched window (see :class:`Piece`).
+        c1, c2: the object line ``t_o(x) = c1 x + c2`` in [s/m] and [s], c1 > 0.
+        tol: tolerance on ``|t_o - t_r|`` [s] of a crossing.
+        method: "improved" (Algorithm 4.2) or "bisection" (Algorithm 4.1) for the search phase.
+    """
+    plans = []
+    for p in pieces:
+        o = _outlook(p, c1, c2)
+        if o is not None:
+            est = p.values[0] if p.xs else math.inf  # ties: the fastest curve there first
+            plans.append((o[0], est, len(plans), p, o))
+    plans.sort(key=lambda x: (x[0], x[1], x[2]))
+    best: Optional[Tuple[float, CrossingResult, Piece]] = None
+    edge_evals = 0
+    spent = 0
+    searched: List[Tuple[float, float]] = []
+    iterates: List[Tuple[float, float]] = []
+
+    def search(p: Piece, xs: List[float], values: List[Optional[float]]) -> Optional[CrossingResult]:
+        nonlocal spent
+        if len(xs) < 2 or not xs[-1] > xs[0]:
+            return None
+        res = first_crossing_tabulated(p.t_r, c1, c2, xs, values, tol=tol, method=method)
+        spent += res.evaluations
+        searched.append((xs[0], xs[-1]))
+        iterates.extend(res.iterates)
+        return res if res.kind != "none" and res.root is not None else None
+
+    for lb, _, _, p, (_, start_cell, end_cell) in plans:
+        if best is not None and lb >= best[0]:
+            break
+        start = p.start
+        if start is None:
+            if start_cell or not p.xs:
+                start, n = p.locate_start()
+                edge_evals += n
+            else:
+                start = p.xs[0]
+        known = dict(zip(p.xs, p.values))
+        inner = [x for x in (list(p.xs) if p.xs else [p.probe] if p.probe is not None else []) if x >= start]
+        if p.end is not None:
+            end, pending = p.end, False
+        elif not inner or p.probe is not None:
+            end, n = p.locate_end()
+            edge_evals += n
+            pending = False
+        else:
+            end, pending = inner[-1], end_cell  # the end cell only if nothing earlier is admissible
+        pts = [start] + [x for x in inner if start < x < end] + ([end] if end > start else [])
+        res = search(p, pts, [known.get(x) for x in pts])
+        if res is None and pending:
+            e, n = p.locate_end()
+            edge_evals += n
+            if e > end:
+                res = search(p, [end, e], [known.get(end), None])
+        if res is not None and (best is None or res.root < best[0]):
+            best = (res.root, res, p)
+    total = spent + edge_evals
+    if best is None:
+        return PiecesResult(None, None, None, edge_evals, total, tuple(searched), tuple(iterates))
+    return PiecesResult(best[0], best[1], best[2], edge_evals, total, tuple(searched), tuple(iterates))
