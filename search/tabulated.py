@@ -8,7 +8,8 @@ Model (as in :mod:`.bracket`): on ``[xs[0], xs[-1]]`` ``t_r`` is quasi-convex, s
 set ``{g >= 0}`` (``g = t_o - t_r``) is one interval. If a node lies in it, the first admissible
 node ``x_k`` and the node before it bracket its start. If none does, the interval (if any) is
 narrower than the node spacing and lies around the node where g is largest: a golden-section
-search for the maximum of g over the two cells around that node looks for it, unless g there is
+search for the maximum of g (t_r convex there makes g concave) over the two cells around that
+node looks for it, unless g there is
 so far below 0 that no such dip is plausible (g_max + 1.5 * the largest change of g to a
 neighbouring node < 0).
 """
@@ -21,10 +22,37 @@ from typing import Callable, Optional, Sequence
 from intercept.exceptions import InvalidInput, UnknownName
 
 from .bisection import Evaluator, check_common, run_bracket_search
-from .bracket import _REFINE, _XTOL, METHODS, _bracket
+from .bracket import _INVPHI, _REFINE, _XTOL, METHODS
 from .result import CrossingResult, SearchStatus
 
 __all__ = ["first_crossing_tabulated"]
+
+
+def _max_g(ev: Evaluator, a: float, b: float, xtol: float):
+    """Golden-section search for the maximum of g on [a, b] (g(a) < 0 known), stopped at the
+    first admissible probe p: returns ``((q, p), x)`` with q the nearest probe left of p with
+    g(q) < 0, or ``(None, argmax)`` if no probe is admissible."""
+    inv = _INVPHI
+    probes = {a: ev.g(a)}
+    c, d = b - inv * (b - a), a + inv * (b - a)
+    probes[c], probes[d] = ev.g(c), ev.g(d)
+    lo, hi = a, b
+    while True:
+        ok = [x for x in sorted(probes) if probes[x] >= 0.0]
+        if ok:
+            p = ok[0]
+            q = max(x for x in probes if x < p)
+            return (q, p), p
+        if hi - lo <= xtol or not lo < c < d < hi:
+            return None, max(probes, key=probes.get)
+        if probes[c] >= probes[d]:
+            hi, d = d, c
+            c = hi - inv * (hi - lo)
+            probes[c] = ev.g(c)
+        else:
+            lo, c = c, d
+            d = lo + inv * (hi - lo)
+            probes[d] = ev.g(d)
 
 
 def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float, xs: Sequence[float],
@@ -99,7 +127,7 @@ def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float
     a, b = xs[i_lo], xs[i_hi]
     if ev.g(a) >= 0.0:
         return result("waiting" if i_lo == 0 else "crossing", a, SearchStatus.CONVERGED, None, len(ev.calls))
-    bracket, m = _bracket(ev, a, b, valley_xtol)
+    bracket, m = _max_g(ev, a, b, valley_xtol)
     n_bracket = len(ev.calls)
     if bracket is None:
         return result("none", None, SearchStatus.NO_SIGN_CHANGE, None, n_bracket, split=m)

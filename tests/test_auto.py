@@ -36,7 +36,8 @@ def _elbow_gap_scenario(s_detect: float) -> Scenario:
     lo, hi = r.q_lower.copy(), r.q_upper.copy()
     lo[2], hi[2] = 0.0, 2.2
     robot = Robot(r.model, r.tool_frame, a_max=r.a_max, v_max=r.v_max, q_lower=lo, q_upper=hi, name="ur5-elbow")
-    return Scenario(robot, base.conveyor, ConveyedObject(s_detect, 0.0), base.q0, name=f"elbow-gap-{s_detect}")
+    return Scenario(robot, base.conveyor, ConveyedObject(s_detect, 0.0), base.q0, name=f"elbow-gap-{s_detect}",
+                    branch="start")
 
 
 def _narrow_window_scenario(margin: float) -> Scenario:
@@ -68,19 +69,23 @@ def test_joint_limit_gap_splits_the_window(s_detect, mode):
     assert auto.details["answered_by"] == "search" and auto.s == pytest.approx(sol.s)
 
 
-def test_auto_falls_back_to_the_nlp_when_the_search_misses_a_narrow_window():
-    sc = _narrow_window_scenario(0.001)
+@pytest.mark.parametrize("margin", [1e-3, 1e-5])
+def test_the_search_finds_an_admissible_window_narrower_than_the_table(margin):
+    """t_o clears t_r's valley by ``margin`` s: the admissible window (4 mm, or a fraction of a
+    mm) lies between two table nodes; the search for the maximum of t_o - t_r there finds it,
+    no later than a dense grid's first admissible point, and auto keeps that answer."""
+    sc = _narrow_window_scenario(margin)
     expected = _first_admissible(sc)
-    assert expected is not None  # a 4 mm admissible window exists ...
     search = plan(sc.replace())
-    assert search.status is Status.NO_SOLUTION  # ... which the bracketing probes miss
+    assert search.found and search.mode is Mode.OPTIMAL
+    assert abs(sc.object_arrival_time(search.s) - sc.robot_arrival_time(search.s)) <= 1e-4
+    if expected is not None:
+        assert search.s <= expected + 1e-9
     auto = plan(sc.replace(), method="auto")
-    assert auto.found and auto.details["answered_by"] == "casadi"
-    assert "no sign change" in auto.details["fallback_reason"]
-    assert auto.details["warm_start"] == "cold"
-    assert auto.s == pytest.approx(expected, abs=5e-4)
-    assert sc.object_arrival_time(auto.s) - sc.robot_arrival_time(auto.s) >= -1e-6
-    assert auto.details["search"]["status"] == "no_solution"
+    assert auto.details["answered_by"] == "search" and auto.s == search.s
+    nlp = plan(sc.replace(), method="casadi", warm_start="cold")
+    if nlp.found:  # a local NLP from a cold start may miss so narrow a window; if not, it agrees
+        assert nlp.catch_time >= search.catch_time - 1e-3
 
 
 def test_auto_keeps_the_search_when_it_can_stand_behind_it(preset_name):

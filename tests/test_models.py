@@ -10,7 +10,7 @@ import pytest
 
 from intercept import Scenario
 from intercept.exceptions import ConfigurationOutOfLimits, InvalidInput, InvalidScenario, UnknownName
-from intercept.models import Conveyor, ConveyedObject, GraspIK, Robot, shipped_robots
+from intercept.models import Conveyor, ConveyedObject, Robot, shipped_robots
 
 from conftest import preset
 
@@ -115,49 +115,115 @@ def test_object_line_matches_arrival_time():
 # ---------------------------------------------------------------- IK
 @pytest.mark.parametrize("name", ["front-center", "front-begin", "rear-center"])
 def test_ik_round_trip_random_belt_points(name):
-    """FK(IK(s)) equals the grasp pose on many random belt points (Pinocchio FK as reference)."""
+    """FK of every IK solution at random belt points is the grasp pose (Pinocchio FK as reference)."""
     sc = preset(name)
+    assert sc.ik.kind == "analytic"
     rng = np.random.default_rng(1)
-    lo, hi = sc.ik.table_interval
-    for s in rng.uniform(max(lo, -0.4), min(hi, 0.4), 150):
-        sol = sc.ik.solve(s)
-        assert sol.success, s
-        M = _pin_fk(sc.robot, sol.q)
+    counts = []
+    for s in rng.uniform(-0.4, 0.4, 150):
+        Q, labels = sc.ik.solve(s)
+        counts.append(len(Q))
+        assert len(set(labels.tolist())) == len(labels), "one solution per branch label"
         target = sc.conveyor.grasp_pose(s)
-        np.testing.assert_allclose(M.translation, target.translation, atol=1e-9)
-        np.testing.assert_allclose(M.rotation, target.rotation, atol=1e-9)
+        for q in Q:
+            M = _pin_fk(sc.robot, q)
+            np.testing.assert_allclose(M.translation, target.translation, atol=1e-9)
+            np.testing.assert_allclose(M.rotation, target.rotation, atol=1e-9)
+    assert max(counts) == 8
 
 
 def test_ik_round_trip_irb120():
     r = Robot.preset("irb120")
+    assert r.analytic_ik is not None and r.analytic_ik.check_error < 1e-9
     conv = Conveyor(origin=[0.35, 0, 0.1], direction=[0, 1, 0], speed=0.3, s_min=-0.25, s_max=0.25, grasp_height=0.05)
-    ik = GraspIK(r, conv, r.home)
+    sc = Scenario(r, conv, ConveyedObject(-0.5), r.home)
     rng = np.random.default_rng(2)
     for s in rng.uniform(-0.25, 0.25, 100):
-        sol = ik.solve(s)
-        assert sol.success, s
-        np.testing.assert_allclose(_pin_fk(r, sol.q).translation, conv.grasp_position(s), atol=1e-9)
+        Q, _ = sc.ik.solve(s)
+        assert len(Q) >= 1, s
+        for q in Q:
+            np.testing.assert_allclose(_pin_fk(r, q).translation, conv.grasp_position(s), atol=1e-9)
+
+
+def test_branch_labels_follow_the_configuration_flags():
+    """Labels are the shoulder / elbow / wrist flags: random configurations get the label of
+    their own solution, and the 8 solutions of a generic pose carry 8 distinct labels."""
+    for name in ("ur5", "irb120"):
+        r = Robot.preset(name)
+        ik = r.analytic_ik
+        rng = np.random.default_rng(7)
+        for _ in range(200):
+            q = rng.uniform(-math.pi, math.pi, 6)
+            M = r.fk(q).homogeneous
+            Q, labels = ik.solve(M)
+            own = int(ik.labels(q[None], M)[0])
+            assert own in ik.start_labels(q, M)
+            k = int(np.argmin([np.max(np.abs((qs - q + math.pi) % (2 * math.pi) - math.pi)) for qs in Q]))
+            assert labels[k] == own
+            assert len(set(labels.tolist())) == len(labels)
+
+
+def test_scalar_and_vectorised_arrival_agree():
+    """robot_arrival_times (one batched call) equals robot_arrival_time point by point."""
+    for name in ("front-center", "rear-center", "rear-center-any-branch"):
+        sc = preset(name)
+        xs = np.linspace(-0.6, 0.6, 243)
+        vec = sc.robot_arrival_times(xs)
+        one = np.array([sc.robot_arrival_time(x) for x in xs])
+        np.testing.assert_array_equal(np.isfinite(vec), np.isfinite(one))
+        fin = np.isfinite(one)
+        np.testing.assert_allclose(vec[fin], one[fin], rtol=0, atol=1e-12)
+        assert vec.shape == xs.shape and sc.robot_arrival_times(xs.reshape(3, -1)).shape == (3, 81)
 
 
 def test_ik_is_deterministic_under_shuffled_queries():
     sc = preset("front-center")
     ss = np.linspace(-0.4, 0.4, 200)
-    first = {s: sc.ik.solve(s).q for s in ss}
-    fresh = GraspIK(sc.robot, sc.conveyor, sc.q0)
+    first = {s: sc.robot_arrival(s).q for s in ss}
+    again = Scenario.preset("front-center")
     rng = np.random.default_rng(3)
     for s in rng.permutation(ss):
-        np.testing.assert_array_equal(fresh.solve(s).q, first[s])
+        np.testing.assert_array_equal(again.robot_arrival(s).q, first[s])
 
 
-def test_ik_keeps_the_start_branch():
-    """Elbow and wrist signs of the answers are those of q0 over the whole window."""
+def test_start_branch_keeps_the_start_configuration_flags():
+    """branch "start": every target has q0's shoulder / elbow / wrist flags (elbow and wrist
+    signs written out for the UR5: sin q3 and sin q5); branch "any" is never slower."""
     for name in ("front-center", "rear-center"):
         sc = preset(name)
+        assert sc.branch == "start"
+        anyb = sc.replace(branch="any")
         for s in np.linspace(-0.4, 0.4, 41):
-            q = sc.robot_arrival(s).q
-            assert q is not None
-            assert np.sign(math.sin(q[2])) == np.sign(math.sin(sc.q0[2]))  # elbow up/down
-            assert np.sign(math.sin(q[4])) == np.sign(math.sin(sc.q0[4]))  # wrist flip
+            arr = sc.robot_arrival(s)
+            assert arr.q is not None and arr.branch == sc.robot_arrival(-0.4).branch
+            assert np.sign(math.sin(arr.q[2])) == np.sign(math.sin(sc.q0[2]))  # elbow up/down
+            assert np.sign(math.sin(arr.q[4])) == np.sign(math.sin(sc.q0[4]))  # wrist flip
+            assert anyb.robot_arrival_time(s) <= arr.time + 1e-12
+
+
+def test_every_branch_is_the_minimum_over_solutions():
+    """t_r with branch "any" is the minimum over every IK solution and 2*pi representative,
+    recomputed here by brute force from the closed form and the trapezoid written out."""
+    sc = preset("rear-center-any-branch")
+    r = sc.robot
+    for s in np.linspace(-0.4, 0.4, 17):
+        Q, _ = sc.ik.solve(s)
+        best = math.inf
+        for q in Q:
+            reps = [[v + 2 * math.pi * k for k in range(-3, 4) if r.q_lower[j] - 1e-12 <= v + 2 * math.pi * k <= r.q_upper[j] + 1e-12]
+                    for j, v in enumerate(q)]
+            if any(not c for c in reps):
+                continue
+            # trapezoid: per joint the nearest representative is the fastest; the base may go either way
+            target = [min(c, key=lambda x, j=j: abs(x - sc.q0[j])) for j, c in enumerate(reps)]
+            for base in reps[0]:
+                t = np.array([base] + target[1:])
+                d = np.abs(t - sc.q0)
+                tt = np.where(d < r.v_max**2 / r.a_max, 2 * np.sqrt(d / r.a_max), d / r.v_max + r.v_max / r.a_max)
+                best = min(best, float(tt.max()))
+        got = sc.robot_arrival_time(s)
+        # the planner takes the nearest base representative in each direction: never slower than one further away
+        assert got == pytest.approx(sc.t_now + best, abs=1e-12)
 
 
 def test_unreachable_points_give_inf_not_exception():
@@ -192,7 +258,7 @@ def test_tightened_base_limit_removes_a_direction():
     lower = r.q_lower.copy()
     lower[0] = sc.q0[0] - 0.1  # the base may not turn cw more than 0.1 rad
     r2 = Robot(r.model, r.tool_frame, a_max=r.a_max, v_max=r.v_max, q_lower=lower, q_upper=r.q_upper, name="ur5-tight")
-    sc2 = Scenario(r2, sc.conveyor, sc.obj, sc.q0)
+    sc2 = Scenario(r2, sc.conveyor, sc.obj, sc.q0, branch="start")
     for s in np.linspace(-0.4, 0.4, 9):
         assert sc2.robot_arrival_time(s, "cw") == math.inf
         assert sc2.robot_arrival_time(s, "ccw") == pytest.approx(sc.robot_arrival_time(s, "ccw"))
@@ -239,12 +305,13 @@ def test_scenario_bad_inputs():
 
 
 def test_ik_from_a_singular_start_configuration():
-    """IRB 120 at joint zero has its wrist stretched (q5 = 0): the continuation still finds the belt."""
+    """IRB 120 at joint zero has its wrist stretched (q5 = 0): both wrist flags are the start
+    branch's, and the whole belt is reachable on it."""
     r = Robot.preset("irb120")
     conv = Conveyor(origin=[0.45, 0, 0], direction=[0, 1, 0], speed=0.6, s_min=-0.3, s_max=0.3, grasp_height=0.05)
-    ik = GraspIK(r, conv, np.zeros(6))
-    assert ik.table_interval is not None and ik.table_interval[0] < -0.3 < 0.3 < ik.table_interval[1]
+    sc = Scenario(r, conv, ConveyedObject(-0.6), np.zeros(6), branch="start")
+    assert len(sc.arrival_model.start_labels) == 2
     for s in np.linspace(-0.3, 0.3, 13):
-        sol = ik.solve(s)
-        assert sol.success
-        np.testing.assert_allclose(_pin_fk(r, sol.q).translation, conv.grasp_position(s), atol=1e-9)
+        arr = sc.robot_arrival(s)
+        assert arr.reachable
+        np.testing.assert_allclose(_pin_fk(r, arr.q).translation, conv.grasp_position(s), atol=1e-9)
