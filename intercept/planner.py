@@ -152,7 +152,8 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
     c1, c2 = scenario.object_line
     found = earliest_on_pieces(pieces, c1, c2, tol=tol, method=method)
     evaluations = found.evaluations + table_evals
-    base_details = {"iterates": [list(p) for p in found.iterates], "pieces": list(found.searched), "tol": tol,
+    base_details = {"iterates": [list(p) for p in found.iterates], "iterate_phases": list(found.phases),
+                    "pieces": list(found.searched), "tol": tol,
                     "table_evaluations": table_evals, "search_evaluations": found.evaluations,
                     "edge_evaluations": found.edge_evaluations}
     if found.root is None:

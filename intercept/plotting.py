@@ -92,12 +92,17 @@ class ArrivalCurves:
         per_swivel: ``{"cw": t_r, "ccw": t_r}`` [s] with the base forced to turn that way, when
             the rule is ``"any"``, the base is vertical and both directions reach some ``s``;
             empty otherwise.
+        start_branch: for ``branch="any"``, t_r [s] kept on the start configuration's IK branch
+            (the paper's curve), where it differs from ``t_r`` somewhere; else None.
+        start_branch_name: that branch's configuration flags ("front/up/flip", ...).
     """
 
     s: np.ndarray
     t_o: np.ndarray
     t_r: np.ndarray
     per_swivel: dict = field(default_factory=dict)
+    start_branch: np.ndarray | None = None
+    start_branch_name: str = ""
 
     @property
     def admissible(self) -> np.ndarray:
@@ -120,15 +125,23 @@ def arrival_curves(scenario: Scenario, samples: int = 400, lo: float | None = No
         raise InvalidInput(f"need finite lo < hi in m, got lo={lo!r}, hi={hi!r}")
     s = np.linspace(lo, hi, n)
     t_o = np.array([scenario.object_arrival_time(x) for x in s])
-    t_r = np.array([scenario.robot_arrival_time(x) for x in s])
+    t_r = scenario.robot_arrival_times(s)
+    start, start_name = None, ""
+    if scenario.branch == "any":
+        own = scenario.replace(branch="start")
+        v = own.robot_arrival_times(s)
+        if not np.array_equal(v, t_r):
+            start = v
+            first = next((own.robot_arrival(x) for x in s if np.isfinite(own.robot_arrival_time(x))), None)
+            start_name = first.branch if first is not None else ""
     per: dict[str, np.ndarray] = {}
     if scenario.swivel == "any" and scenario.robot.base_is_vertical:
         cand = {d: np.array([scenario.robot_arrival_time(x, swivel=d) for x in s]) for d in ("cw", "ccw")}
         if all(np.isfinite(v).any() for v in cand.values()):
             per = cand
-    for v in (s, t_o, t_r, *per.values()):
+    for v in (s, t_o, t_r, *per.values(), *([] if start is None else [start])):
         v.setflags(write=False)
-    return ArrivalCurves(s, t_o, t_r, per)
+    return ArrivalCurves(s, t_o, t_r, per, start, start_name)
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -213,7 +226,9 @@ def plot_arrival_curves(scenario: Scenario, solution: Solution | None = None, *,
     ``t_r`` is one curve labelled ``"t_r"``, or, when the swivel rule is ``"any"`` and both
     base directions reach the belt, the two curves ``"t_r (cw)"`` and ``"t_r (ccw)"`` over a
     wide pale band, the faster of the two, which is what :func:`intercept.plan` searches.
-    Unreachable stretches (``t_r = inf``) are gaps. Axes: belt coordinate s [m], time [s].
+    Unreachable stretches (``t_r = inf``) are gaps. With ``branch="any"`` the start
+    configuration's branch is drawn dotted where another branch is faster somewhere. Axes: belt
+    coordinate s [m], time [s].
 
     Args:
         scenario: the scenario.
@@ -274,6 +289,9 @@ def plot_arrival_curves(scenario: Scenario, solution: Solution | None = None, *,
         elif top > y_hi:
             label += f", off scale up to {top:.2f} s"
         ax.plot(*_broken(s, v), color=_C_SWIVEL[d], lw=1.6, ls="--", label=label, zorder=3)
+    if curves.start_branch is not None:
+        ax.plot(*_broken(s, curves.start_branch), color="0.35", lw=1.2, ls=":", zorder=3,
+                label=f"t_r on the start branch only ({curves.start_branch_name}, the paper's curve)")
     if label_catch and solution is not None and solution.found:
         _label_catch(ax, solution)
     ax.set_xlabel("belt coordinate s [m]")
@@ -290,7 +308,8 @@ def plot_scenario(scenario: Scenario, method: str = "improved", *, ax=None, tol:
     verticals; the part of the tracking window outside it greyed), the bracket handed to the
     search (the paper's initial candidate region ``[x_i1, x_f1]``, shaded), and every
     evaluation of ``t_r`` made by :func:`intercept.plan`, numbered in evaluation order: grey
-    squares for the bracket phase, red dots for the search phase (Alg. 4.1 or 4.2). Numbers of
+    squares for the bracket phase, red dots for the search phase (Alg. 4.1 or 4.2); grey ticks
+    for the arrival table's nodes that bracket the search. Numbers of
     points too close to tell apart are merged (``"9-12"``). Unreachable probes (``t_r = inf``)
     sit on the top edge as triangles. Without a solution the title says so and a text box
     gives the reason.
@@ -337,11 +356,15 @@ def plot_scenario(scenario: Scenario, method: str = "improved", *, ax=None, tol:
 
     ymin, ymax = ax.get_ylim()
     iterates = details.get("iterates") or []
-    n_bracket = int(details.get("bracket_evaluations", len(iterates)))
+    phases = details.get("iterate_phases")
+    if phases is None:
+        n_bracket = int(details.get("bracket_evaluations", len(iterates)))
+        phases = ["bracket" if k < n_bracket else "search" for k in range(len(iterates))]
     points = []  # (number, x, y drawn, phase, reachable)
-    for k, (x, t) in enumerate(iterates):
+    for k, ((x, t), phase) in enumerate(zip(iterates, phases)):
         reachable = t is not None and math.isfinite(t)
-        points.append((k + 1, float(x), float(t) if reachable else ymax, "bracket" if k < n_bracket else "search", reachable))
+        points.append((k + 1, float(x), float(t) if reachable else ymax, phase, reachable))
+    _draw_table(ax, scenario, solution)
     styles = {
         ("bracket", True): dict(marker="s", ms=6.5, mfc="white", mec=_C_PROBE, mew=1.4,
                                 label="bracket-phase probes, numbered"),
@@ -377,8 +400,24 @@ def plot_scenario(scenario: Scenario, method: str = "improved", *, ax=None, tol:
     return fig, ax, solution
 
 
+def _draw_table(ax, scenario: Scenario, solution) -> None:
+    """The arrival table's nodes (t_r over every allowed branch, tabulated once per robot, belt
+    and start state) as small grey ticks: the search is bracketed by them."""
+    if solution.window is None or solution.method not in ("improved", "bisection", "auto"):
+        return
+    table, _ = scenario.arrival_model.table()
+    if not table.durations:
+        return
+    d = np.min(np.vstack(list(table.durations.values())), axis=0) + scenario.t_now
+    ok = np.isfinite(d)
+    if ok.any():
+        n = int(table.evaluations)
+        ax.plot(table.s[ok], d[ok], ls="none", marker="|", ms=9, mew=1.2, color="0.45", zorder=4,
+                label=f"table nodes (min over branches; {n} evaluations, shared by every object)")
+
+
 _LEGEND_ORDER = ("t_o", "t_r", "admissible", "catch", "searched", "not searched", "search bracket",
-                 "bracket-phase", "probes", "search-phase", "iterates")
+                 "table", "bracket-phase", "probes", "search-phase", "iterates")
 
 
 def _legend(ax) -> None:
@@ -506,7 +545,8 @@ def _label_catch(ax, solution: Solution, placer: _Placer | None = None) -> None:
     """Mode, swivel, s and time of the catch in a box next to the star, where it hides least."""
     placer = placer or _Placer(ax)
     swivel = "" if solution.swivel in (None, "none") else f", {solution.swivel}"
-    text = f"{solution.mode.value}{swivel}\ns = {solution.s:.4f} m\nt = {solution.catch_time:.4f} s"
+    branch = "" if not getattr(solution, "branch", None) else f"\n{solution.branch}"
+    text = f"{solution.mode.value}{swivel}{branch}\ns = {solution.s:.4f} m\nt = {solution.catch_time:.4f} s"
     xy = (solution.s, solution.catch_time)
 
     def make(c):

@@ -70,7 +70,10 @@ class PiecesResult:
         edge_evaluations: evaluations spent locating exact ends.
         evaluations: every evaluation spent (the searches' and the edges').
         searched: the intervals [m] handed to the per-piece searches, in order.
-        iterates: ``(x, t_r(x))`` of the searches' evaluations, in order.
+        iterates: ``(x, t_r(x))`` of the searches' evaluations, in order (the edges' are
+            counted in ``edge_evaluations``, not listed).
+        phases: for each iterate, "bracket" (finding a sign change in a piece: its ends, a dip
+            search) or "search" (Algorithm 4.1 / 4.2 inside the bracket).
     """
 
     root: Optional[float]
@@ -80,6 +83,7 @@ class PiecesResult:
     evaluations: int
     searched: Tuple[Tuple[float, float], ...]
     iterates: Tuple[Tuple[float, float], ...]
+    phases: Tuple[str, ...] = ()
 
 
 def _outlook(p: Piece, c1: float, c2: float):
@@ -130,6 +134,7 @@ def earliest_on_pieces(pieces: Sequence[Piece], c1: float, c2: float, *, tol: fl
     spent = 0
     searched: List[Tuple[float, float]] = []
     iterates: List[Tuple[float, float]] = []
+    phases: List[str] = []
 
     def search(p: Piece, xs: List[float], values: List[Optional[float]]) -> Optional[CrossingResult]:
         nonlocal spent
@@ -139,6 +144,7 @@ def earliest_on_pieces(pieces: Sequence[Piece], c1: float, c2: float, *, tol: fl
         spent += res.evaluations
         searched.append((xs[0], xs[-1]))
         iterates.extend(res.iterates)
+        phases.extend(["bracket"] * res.bracket_evaluations + ["search"] * (res.evaluations - res.bracket_evaluations))
         return res if res.kind != "none" and res.root is not None else None
 
     for lb, _, _, p, (_, start_cell, end_cell) in plans:
@@ -172,5 +178,5 @@ def earliest_on_pieces(pieces: Sequence[Piece], c1: float, c2: float, *, tol: fl
             best = (res.root, res, p)
     total = spent + edge_evals
     if best is None:
-        return PiecesResult(None, None, None, edge_evals, total, tuple(searched), tuple(iterates))
-    return PiecesResult(best[0], best[1], best[2], edge_evals, total, tuple(searched), tuple(iterates))
+        return PiecesResult(None, None, None, edge_evals, total, tuple(searched), tuple(iterates), tuple(phases))
+    return PiecesResult(best[0], best[1], best[2], edge_evals, total, tuple(searched), tuple(iterates), tuple(phases))

@@ -112,20 +112,25 @@ def test_no_solution_is_said_in_title_and_box():
 def test_every_evaluation_is_marked_and_numbered(name):
     _, ax, sol = plot_scenario(fresh(name), ax=_axes())
     iterates = sol.details["iterates"]
-    n_bracket = sol.details["bracket_evaluations"]
-    assert len(iterates) == sol.evaluations
+    d = sol.details
+    n_bracket = d["iterate_phases"].count("bracket")
+    assert len(iterates) + d["table_evaluations"] + d["edge_evaluations"] == sol.evaluations
+    table, _ = fresh(name).arrival_model.table()
+    ticks = [line for line in ax.get_lines() if line.get_label().startswith("table nodes")]
+    assert len(ticks) == 1 and len(ticks[0].get_xdata()) == int(np.sum(np.isfinite(
+        np.min(np.vstack(list(table.durations.values())), axis=0))))
     by_label = {line.get_label(): line for line in ax.get_lines()}
     probes = [line for lab, line in by_label.items() if lab.startswith("bracket-phase")]
     search = [line for lab, line in by_label.items() if lab.startswith("search-phase")]
     assert sum(len(line.get_xdata()) for line in probes) == n_bracket
-    assert sum(len(line.get_xdata()) for line in search) == sol.evaluations - n_bracket
+    assert sum(len(line.get_xdata()) for line in search) == len(iterates) - n_bracket
     numbers: set[int] = set()
     for text in ax.texts:
         if re.fullmatch(r"[0-9,\u2013]+", text.get_text()):
             got = _numbers(text.get_text())
             assert not numbers & got, "each evaluation is numbered once"
             numbers |= got
-    assert numbers == set(range(1, sol.evaluations + 1))
+    assert numbers == set(range(1, len(iterates) + 1))
 
 
 def test_no_infinite_values_reach_the_axes():

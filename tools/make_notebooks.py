@@ -220,6 +220,31 @@ assert not c.admissible.any() and not sol.found
 print(sol.status.value, "-", sol.message)
 show("too-fast")
 """),
+    md(r"""
+## Every IK branch
+
+The cases above keep the start configuration's shoulder / elbow / wrist flags (`"branch":
+"start"`), as the paper does. The arm's closed-form IK gives up to 8 configurations of each
+grasp pose; with `"branch": "any"` (the default for a user's scenario) $t_r$ is the minimum over
+all of them, each with its 2$\pi$ representatives within the joint limits and both base
+directions. Here the rear start of (d) catches earlier on a shoulder-back configuration: the
+dotted curve is the start branch's (Fig. 5(d)), the solid band the all-branch minimum that the
+planner searches.
+"""),
+    code(r"""
+name = "rear-center-any-branch"
+scenarios[name] = Scenario.preset(name)
+solutions[name] = plan(scenarios[name])
+curves[name] = arrival_curves(scenarios[name], samples=400)
+CASES[name] = " with every IK branch"
+start = solutions["rear-center"]
+anyb = solutions[name]
+c = curves[name]
+assert c.start_branch is not None and np.all(c.t_r[np.isfinite(c.start_branch)] <= c.start_branch[np.isfinite(c.start_branch)] + 1e-12)
+assert anyb.catch_time < start.catch_time, "another branch catches earlier"
+print(f"start branch ({start.branch}): catch at {start.catch_time:.4f} s; any branch ({anyb.branch}, {anyb.swivel}): {anyb.catch_time:.4f} s")
+show(name)
+"""),
 ]
 
 # ============================================================================ search-convergence
@@ -228,12 +253,16 @@ SEARCH = [
     md(r"""
 # Search convergence: Algorithm 4.1 against Algorithm 4.2
 
-`plan()` finds the earliest catch in two phases, both counted in `Solution.evaluations` (each
+`plan()` finds the earliest catch in these steps, all counted in `Solution.evaluations` (each
 evaluation of $t_r$ is one IK solve and one timing-law call, the expensive part):
 
-1. **bracket phase**: golden-section probes over the searched window until a pair of probes
-   brackets the first crossing of $t_r$ and $t_o$ (the paper's "choose $x_{i1}$, $x_{f1}$
-   appropriately");
+0. **table**: $t_r$ of every IK branch at the nodes of a grid over the tracking window, once per
+   robot, belt, start state and rules (shared by every later object; `details["table_evaluations"]`
+   counts it in the plan that built it);
+1. **bracket phase**: the table's nodes bracket the first crossing of $t_r$ and $t_o$ on each piece
+   (the paper's "choose $x_{i1}$, $x_{f1}$ appropriately"); further points only at a piece's start
+   or where an admissible window may be narrower than the grid (grey squares); exact piece edges
+   are counted in `details["edge_evaluations"]`;
 2. **search phase** on that bracket: the paper's binary search (Algorithm 4.1, `bisection`) or its
    improved binary search (Algorithm 4.2, `improved`), which also intersects $t_o$ with the chord
    of $t_r$ (Eqs. 4-5), stopping when $|t_o - t_r| < \delta$ (`tol`).
@@ -259,17 +288,19 @@ TOL = 1e-4  # s
 scenarios = {name: Scenario.preset(name) for name in CASES}
 solutions = {(name, m): plan(sc, method=m, tol=TOL) for name, sc in scenarios.items() for m in METHODS}
 
-print(f"{'case':13s} {'method':9s} {'bracket':>7s} {'search':>6s} {'total':>5s}  result")
+print(f"{'case':13s} {'method':9s} {'table':>5s} {'bracket':>7s} {'search':>6s} {'edges':>5s} {'total':>5s}  result")
 for (name, m), sol in solutions.items():
     d = sol.details
+    phases = d["iterate_phases"]
     result = f"s = {sol.s:+.6f} m ({sol.mode.value})" if sol.found else "no solution"
-    print(f"{name:13s} {m:9s} {d['bracket_evaluations']:7d} {d['search_evaluations']:6d} {sol.evaluations:5d}  {result}")
+    print(f"{name:13s} {m:9s} {d['table_evaluations']:5d} {phases.count('bracket'):7d} {phases.count('search'):6d} "
+          f"{d['edge_evaluations']:5d} {sol.evaluations:5d}  {result}")
 """),
     md(r"""
 ## Iterates on the curves
 
-Every evaluation of $t_r$, numbered in order: grey squares are bracket-phase probes (the same
-for both methods), red dots the search phase. Bisection halves the bracket each time; the
+Every evaluation of $t_r$ after the table (grey ticks), numbered in order: grey squares are
+bracket-phase probes (the same for both methods), red dots the search phase. Bisection halves the bracket each time; the
 improved search lands next to the crossing after one chord step and needs a few more to get
 within `tol`.
 """),
@@ -300,13 +331,15 @@ for ax, name in zip(axes, CASES):
     sc = scenarios[name]
     for m, style in zip(METHODS, (dict(marker="s", color="tab:orange"), dict(marker="o", color="tab:blue"))):
         sol = solutions[name, m]
-        x, t_r = np.array(sol.details["iterates"], dtype=float).T
+        x, t_r = np.array(sol.details["iterates"], dtype=float).reshape(-1, 2).T
         g = np.abs(np.array([sc.object_arrival_time(v) for v in x]) - t_r)
         k = np.arange(1, len(g) + 1)
         ok = np.isfinite(g)
         ax.semilogy(k[ok], g[ok], ms=4.5, lw=1.2, label=f"{m} ({sol.evaluations} evaluations)", **style)
-    n_bracket = solutions[name, "improved"].details["bracket_evaluations"]
-    ax.axvspan(0.5, n_bracket + 0.5, color="0.5", alpha=0.15, lw=0, label="bracket phase")
+    phases = solutions[name, "improved"].details["iterate_phases"]
+    for j, ph in enumerate(phases):
+        if ph == "bracket":
+            ax.axvspan(j + 0.5, j + 1.5, color="0.5", alpha=0.15, lw=0, label="bracket phase" if j == phases.index("bracket") else None)
     ax.axhline(TOL, color="black", ls="--", lw=1, label=f"tol = {TOL:g} s")
     ax.set_title(name)
     ax.set_xlabel("evaluation of t_r")
@@ -362,7 +395,7 @@ for name in SWEEP:
             sc = base.replace(conveyor=dataclasses.replace(base.conveyor, speed=float(v)))
             for i, tol in enumerate(TOLS):
                 sol = plan(sc, method=m, tol=tol)
-                n[i, j] = sol.evaluations
+                n[i, j] = sol.details["search_evaluations"]  # per object: the table is shared
                 kind[i, j] = "-" if not sol.found else ("w" if sol.mode.value == "waiting" else "")
         counts[name, m], kinds[name, m] = n, kind
 """),
@@ -396,8 +429,9 @@ for name in SWEEP:
           f"as many in {np.sum(i == b)}, more in {np.sum(i > b)}")
     for k, tol in enumerate(TOLS):
         print(f"   tol {tol:.0e} s: mean {b[k].mean():5.1f} (4.1) vs {i[k].mean():5.1f} (4.2) evaluations")
-for name in SWEEP:  # on average over the speeds, 4.2 is cheaper at every tolerance
-    assert np.all(counts[name, "improved"].mean(axis=1) < counts[name, "bisection"].mean(axis=1))
+for name in SWEEP:  # on average over the speeds, 4.2 is never dearer, and cheaper wherever 4.1 needs more than one point
+    imp, bis = counts[name, "improved"].mean(axis=1), counts[name, "bisection"].mean(axis=1)
+    assert np.all(imp <= bis) and np.all((imp < bis) | (bis <= 1.0))
 """),
     md(r"""
 Bisection gains one binary digit of $x$ per evaluation, so each tenfold tighter tolerance costs
@@ -406,8 +440,10 @@ straight $t_r$ and converges much faster near a smooth crossing, so its count gr
 the tolerance and the saving widens as `tol` shrinks. At a coarse tolerance an unlucky case can
 cost 4.2 one or two evaluations more than 4.1 (the red cells, if any): each of its iterations
 evaluates both the midpoint and the chord point, and bisection's midpoint sometimes happens to
-land within `tol` first. The bracket phase (a few golden-section probes, the same for both
-methods) is a fixed cost on top; a waiting catch costs one evaluation.
+land within `tol` first. The bracket phase costs nothing here: the arrival table (about 30 points over the window, built once per
+robot, belt and start state and shared by every object) brackets the crossing, so the counts
+above are what each further object costs; at `tol = 1e-2` a table node is often already within
+`tol` of the crossing.
 """),
 ]
 
@@ -570,7 +606,7 @@ def timed(f, *args, **kw):
 t_start = time.perf_counter()
 runs = []
 for sc in batch:
-    sc.ik.table_interval  # build the IK table outside the timings
+    sc.arrival_model.table()  # build the arrival table outside the timings
     sol, t_search = timed(plan, sc, method="improved", tol=TOL)
     cold, t_cold = timed(solve_rendezvous, sc, formulation="endpoint", solver="ipopt", warm_start="cold")
     warm, t_warm = timed(solve_rendezvous, sc, formulation="endpoint", solver="ipopt", warm_start="search")
