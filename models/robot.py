@@ -56,6 +56,15 @@ def _limit_vector(values, n: int, what: str, *, allow_inf: bool = False) -> np.n
 CONTINUOUS_RANGE = 1.0e4
 
 
+def _mimic_joints(path: Path) -> tuple[str, ...]:
+    """Names of the URDF joints carrying a <mimic> tag (empty if the file is not XML)."""
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError, ValueError):
+        return ()
+    return tuple(j.get("name", "") for j in root.iter("joint") if j.find("mimic") is not None)
+
+
 def _continuous_as_revolute(path: Path) -> str | None:
     """The URDF text with every "continuous" joint turned into a revolute joint of range
     +-CONTINUOUS_RANGE rad (Pinocchio models continuous joints by (cos, sin), nq = 2); None if
@@ -90,10 +99,8 @@ def _build_model_quietly(path: Path) -> pin.Model:
             os.dup2(capture.fileno(), 2)
             try:
                 text = _continuous_as_revolute(path)
-                if text is None:
-                    model = pin.buildModelFromUrdf(str(path), True)  # mimic joints as JointModelMimic
-                else:
-                    model = pin.buildModelFromXML(text, True)
+                # Mimic joints are built as free joints; the Robot refuses those that move the tool.
+                model = pin.buildModelFromUrdf(str(path)) if text is None else pin.buildModelFromXML(text)
                 error = None
             except Exception as exc:  # pinocchio raises plain RuntimeError/ValueError
                 model, error = None, exc
@@ -137,6 +144,7 @@ class Robot:
         q_upper: Sequence[float] | None = None,
         name: str | None = None,
         home: Sequence[float] | None = None,
+        mimic: Sequence[str] = (),
     ):
         if not isinstance(model, pin.Model):
             raise InvalidInput(f"model must be a pinocchio.Model, got {type(model).__name__}: {show_value(model)}")
@@ -144,12 +152,11 @@ class Robot:
             raise InvalidInput(f"tool_frame must be a frame name (str), got {type(tool_frame).__name__}: {show_value(tool_frame)}")
         if name is not None and not isinstance(name, str):
             raise InvalidInput(f"name must be a str or None, got {type(name).__name__}: {show_value(name)}")
-        mimic = [model.names[j] for j in range(1, model.njoints) if model.joints[j].shortname() == "JointModelMimic"]
-        if mimic:
+        built_mimic = [model.names[j] for j in range(1, model.njoints) if model.joints[j].shortname() == "JointModelMimic"]
+        if built_mimic:
             raise InvalidScenario(
-                f"robot model {model.name!r}: joint {mimic[0]!r} is a mimic joint (URDF <mimic>); mimic joints are "
-                "not supported (their coupling would make the IK and the timing wrong): remove the <mimic> tag "
-                "to treat the joint as free, or the joint itself"
+                f"robot model {model.name!r}: joint {built_mimic[0]!r} is a pinocchio mimic joint; build the model "
+                "without mimic joints (Robot.from_urdf does), mimic joints that move the tool are not supported"
             )
         if model.nq != model.nv:
             raise InvalidScenario(
@@ -164,6 +171,14 @@ class Robot:
         if not model.existFrame(tool_frame):
             known = [f.name for f in model.frames]
             raise UnknownName("frame", tool_frame, known)
+        chain = set(model.supports[model.frames[model.getFrameId(tool_frame)].parentJoint])
+        moving = [n for n in mimic if model.existJointName(n) and model.getJointId(n) in chain]
+        if moving:
+            raise InvalidScenario(
+                f"robot model {model.name!r}: joint {moving[0]!r} is a mimic joint (URDF <mimic>) that moves the tool "
+                f"frame {tool_frame!r}; mimic joints on the tool's chain are not supported (the coupling would make "
+                "the IK and the timing wrong): remove the <mimic> tag to treat it as a free joint"
+            )
         self.model = model
         self._local = threading.local()  # one pinocchio.Data per thread (plans may run in threads)
         self.name = name or model.name
@@ -218,7 +233,8 @@ class Robot:
         if not path.is_file():
             raise InvalidInput(f"URDF file {str(path)!r} does not exist")
         model = _build_model_quietly(path)
-        return cls(model, tool_frame, a_max=a_max, v_max=v_max, j_max=j_max, name=name or path.stem, home=home)
+        return cls(model, tool_frame, a_max=a_max, v_max=v_max, j_max=j_max, name=name or path.stem, home=home,
+                   mimic=_mimic_joints(path))
 
     @classmethod
     def preset(cls, name: str) -> "Robot":

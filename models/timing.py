@@ -18,6 +18,7 @@ The closed-form building blocks :func:`trapezoid_time` and its inverse :func:`tr
 from __future__ import annotations
 
 import math
+import threading
 from abc import ABC, abstractmethod
 from typing import Any
 
@@ -414,8 +415,8 @@ class RuckigTiming(TimingLaw):
 
     A start velocity above ``v_max`` is accepted: Ruckig first brakes into the limits.
 
-    The Ruckig calculator, input and trajectory are built once and reused, so an instance is not
-    thread-safe; build one per thread.
+    The Ruckig calculator, input and trajectory are built once and reused under a lock, so one
+    instance may serve several threads (they take turns).
     """
 
     name = "ruckig"
@@ -442,17 +443,30 @@ class RuckigTiming(TimingLaw):
         inp.current_acceleration = self._zeros
         inp.target_velocity = self._zeros
         inp.target_acceleration = self._zeros
+        self._lock = threading.Lock()
 
-    def _calculate(self, q_from: Any, q_to: Any, v_from: Any, trajectory: Any) -> Any:
+    def _calculate(self, q_from: Any, q_to: Any, v_from: Any, trajectory: Any, read=None) -> Any:
+        """Ruckig's trajectory into ``trajectory``; ``read(trajectory)`` (if given) is taken
+        under the same lock, as the shared trajectory buffer is overwritten by the next call."""
         q0 = self._check_q("q_from", q_from)
         q1 = self._check_q("q_to", q_to)
         v0 = self._zeros if v_from is None else self._check_q("v_from", v_from).tolist()
+        with self._lock:
+            out = self._calculate_locked(q0, q1, v0, trajectory)
+            return out if read is None else read(out)
+
+    def _calculate_locked(self, q0: np.ndarray, q1: np.ndarray, v0: list, trajectory: Any) -> Any:
         inp = self._inp
         inp.current_position = q0.tolist()
         inp.current_velocity = v0
         inp.target_position = q1.tolist()
         try:
             result = self._otg.calculate(inp, trajectory)
+        except ValueError as exc:  # the bindings cannot name some error codes (e.g. -101)
+            raise InterceptError(
+                f"ruckig failed ({exc}) for q_from={q0.tolist()}, q_to={q1.tolist()}, v_from={v0}: "
+                "check the velocity, acceleration and jerk limits"
+            ) from exc
         except self._ruckig.RuckigError as exc:
             said = " ".join(str(exc).split())  # ruckig's message spans lines; keep one
             raise InterceptError(
@@ -485,8 +499,8 @@ class RuckigTiming(TimingLaw):
             InvalidInput: bad shapes or non-finite entries.
             InterceptError: Ruckig could not calculate the trajectory (its Result is named).
         """
-        traj = self._calculate(q_from, q_to, v_from, self._traj)
-        return np.array(traj.independent_min_durations, dtype=float)
+        return self._calculate(q_from, q_to, v_from, self._traj,
+                               lambda t: np.array(t.independent_min_durations, dtype=float))
 
     def duration(self, q_from: Any, q_to: Any, v_from: Any = None) -> float:
         """Ruckig's time-synchronised minimum duration in [s]; see :meth:`TimingLaw.duration`.
@@ -495,7 +509,7 @@ class RuckigTiming(TimingLaw):
             InvalidInput: bad shapes or non-finite entries.
             InterceptError: Ruckig could not calculate the trajectory (its Result is named).
         """
-        return float(self._calculate(q_from, q_to, v_from, self._traj).duration)
+        return self._calculate(q_from, q_to, v_from, self._traj, lambda t: float(t.duration))
 
 
 _LAWS: dict[str, type[TimingLaw]] = {"trapezoid": TrapezoidTiming, "ruckig": RuckigTiming}
