@@ -1,51 +1,122 @@
-"""Speed of the paper's searches: median time of one plan() call and of one t_r evaluation.
+"""Speed of the planner in units of one ``pinocchio.framesForwardKinematics`` call (not a test).
 
-Run: ``python benchmarks/bench_plan.py`` (not a test; figures depend on the machine).
+Run: ``python benchmarks/bench_plan.py [--repeat N]`` (``--quick`` runs a tiny size, as the test
+suite does so this script cannot rot; no test asserts a time).
 
-* ``plan cold``: a scenario loaded from scratch, so the call includes building the IK
-  continuation table for the start configuration (done once per robot, belt and q0).
-* ``plan warm``: the same robot, belt and q0 (IK table reused) but an empty t_r cache: the cost of
-  planning one more object in a running cell.
-* ``t_r``: one evaluation at a new belt point (IK solve from the nearest table node + timing law).
+This machine is shared and noisy, so absolute times drift while ratios hold: every figure is a
+median of CPU times (``time.process_time``) and is printed next to its ratio to the unit, one
+``framesForwardKinematics`` call on the same robot measured in the same run. Per robot (the
+shipped ur5 and irb120) and per scenario:
+
+* ``load``: ``Scenario.from_file`` / ``Scenario.preset`` (URDF parse, closed-form IK built and
+  checked against Pinocchio's FK);
+* ``t_r``: one evaluation at a new belt point (every IK branch, targets, timing law), scalar;
+* ``t_r vec``: per point of one ``robot_arrival_times`` call on 200 points;
+* ``first plan``: the first ``plan()`` after loading (load excluded, no cache warm: includes
+  building the arrival table);
+* ``next object``: ``plan()`` on the loaded scenario with a new object
+  (``scenario.replace(obj=...)``: the table is shared, the t_r cache is new).
+
+The targets of issue 7 are printed with each line: t_r <= 20 units, first plan <= 700 units,
+next object <= 400 units, load <= 3 ms.
 """
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import time
+from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
-from intercept import Scenario, plan, preset_names
+from intercept import Scenario, plan
+from intercept.models import ConveyedObject
+
+ROOT = Path(__file__).resolve().parent.parent
+CASES = [  # (label, loader)
+    ("ur5 front-center", lambda: Scenario.preset("front-center")),
+    ("ur5 rear-center-any-branch", lambda: Scenario.preset("rear-center-any-branch")),
+    ("ur5 too-fast", lambda: Scenario.preset("too-fast")),
+    ("irb120 irb120-belt", lambda: Scenario.from_file(ROOT / "examples" / "irb120-belt.json")),
+]
+TARGETS = {"t_r": 20, "first plan": 700, "next object": 400}
 
 
-def median_ms(fn, repeat: int) -> float:
+def cpu_median(fn, repeat: int) -> float:
+    """Median CPU time of ``fn()`` in [s]."""
     ts = []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn()
-        ts.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(ts)
+        ts.append(time.process_time() - t0)
+    return statistics.median(ts)
 
 
-def main() -> None:
-    print(f"{'preset':16s} {'method':10s} {'evals':>5s} {'plan cold [ms]':>15s} {'plan warm [ms]':>15s}")
-    all_warm = []
-    for name in preset_names():
-        base = Scenario.preset(name)
-        for method in ("improved", "bisection"):
-            n = plan(base.replace(), method=method).evaluations
-            cold = median_ms(lambda: plan(Scenario.preset(name), method=method), 15)
-            warm = median_ms(lambda: plan(base.replace(), method=method), 30)
-            all_warm.append(warm)
-            print(f"{name:16s} {method:10s} {n:5d} {cold:15.2f} {warm:15.2f}")
-    for timing in ("trapezoid", "ruckig"):
-        sc = Scenario.preset("front-center").replace(timing=timing)
-        rng = np.random.default_rng(0)
-        xs = iter(rng.uniform(-0.4, 0.4, 100000))
-        t = median_ms(lambda: sc.robot_arrival_time(next(xs)), 2000)
-        print(f"t_r evaluation ({timing}): median {1e3 * t:.1f} us")
-    print(f"plan warm, median over presets and methods: {statistics.median(all_warm):.2f} ms")
+def fk_unit(robot, repeat: int) -> float:
+    """CPU time [s] of one framesForwardKinematics call on ``robot`` (median of batches)."""
+    model, data = robot.model, robot.model.createData()
+    q = pin.neutral(model)
+    batch = 2000
+
+    def run():
+        for _ in range(batch):
+            pin.framesForwardKinematics(model, data, q)
+
+    return cpu_median(run, max(3, repeat // 10)) / batch
+
+
+def measure(label: str, load, repeat: int) -> dict:
+    sc = load()
+    unit = fk_unit(sc.robot, repeat)
+    rng = np.random.default_rng(0)
+    c = sc.conveyor
+    xs = iter(rng.uniform(c.s_min, c.s_max, 10 * repeat + 10000))
+    t_load = cpu_median(load, max(3, repeat // 4))
+    t_r = cpu_median(lambda: sc.robot_arrival_time(next(xs)), 20 * repeat)
+    pts = np.linspace(c.s_min, c.s_max, 200)
+    t_vec = cpu_median(lambda: sc.replace().robot_arrival_times(pts), max(3, repeat // 4)) / pts.size
+
+    firsts, nexts, evals = [], [], []
+    for k in range(repeat):
+        fresh = load()
+        t0 = time.process_time()
+        sol = plan(fresh)
+        firsts.append(time.process_time() - t0)
+        evals.append(sol.evaluations)
+        obj = ConveyedObject(fresh.obj.s_detect + float(rng.uniform(-0.1, 0.1)), fresh.obj.t_detect)
+        nxt = fresh.replace(obj=obj)
+        t0 = time.process_time()
+        sol2 = plan(nxt)
+        nexts.append(time.process_time() - t0)
+    return dict(label=label, unit=unit, load=t_load, t_r=t_r, t_vec=t_vec, first=statistics.median(firsts),
+                next=statistics.median(nexts), evals=int(statistics.median(evals)),
+                next_evals=sol2.evaluations, found=sol.found)
+
+
+def main(argv=None) -> list[dict]:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=40, help="repetitions per figure (default 40)")
+    ap.add_argument("--quick", action="store_true", help="tiny size (the test suite's run)")
+    args = ap.parse_args(argv)
+    repeat = 3 if args.quick else max(3, args.repeat)
+    rows = [measure(label, load, repeat) for label, load in CASES]
+    print(f"{'scenario':28s} {'FK unit':>8s} {'load':>9s} {'t_r':>14s} {'t_r vec/pt':>14s} "
+          f"{'first plan':>18s} {'next object':>18s} {'evals':>10s}")
+    for r in rows:
+        u = r["unit"]
+
+        def f(t, key=None):
+            mark = "" if key is None else ("  ok" if t / u <= TARGETS[key] else " >tg")
+            return f"{t / u:7.0f} u{mark}"
+
+        print(f"{r['label']:28s} {u * 1e6:6.2f}us {r['load'] * 1e3:6.2f}ms{' ok' if r['load'] <= 3e-3 else ' >3'} "
+              f"{f(r['t_r'], 't_r'):>14s} {f(r['t_vec']):>14s} {f(r['first'], 'first plan'):>18s} "
+              f"{f(r['next'], 'next object'):>18s} {r['evals']:4d}/{r['next_evals']:<4d}")
+    print("units: one pinocchio.framesForwardKinematics call on the same robot, this run (CPU time);"
+          " evals: first plan / next object; 'ok' / '>tg': within / over the issue-7 target")
+    return rows
 
 
 if __name__ == "__main__":

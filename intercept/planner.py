@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 from dataclasses import replace
@@ -105,9 +106,10 @@ def _search_pieces(scenario: Scenario, window: tuple[float, float]):
     am = scenario.arrival_model
     table, built = am.table()
     lo, hi = window
-    sn = table.s
+    sn = table.s_list
     t_now = scenario.t_now
     out = []
+    i_lo, i_hi = bisect.bisect_left(sn, lo), bisect.bisect_right(sn, hi)  # nodes within the window
     for pc in table.pieces:
         def t_r(x, key=pc.key):
             return am.arrival_on(x, key).time
@@ -126,12 +128,12 @@ def _search_pieces(scenario: Scenario, window: tuple[float, float]):
         right_out = sn[pc.right_out] if pc.right_out is not None else math.inf
         if right_out <= lo or left_out >= hi:
             continue
-        idx = [i for i in range(pc.first, pc.last + 1) if lo <= sn[i] <= hi]
-        d = table.durations[pc.key]
+        a, b = max(pc.first, i_lo), min(pc.last + 1, i_hi)
+        d = table.duration_lists[pc.key]
         start_known = pc.left_out is None or lo >= sn[pc.first]
         end_known = pc.right_out is None or hi <= sn[pc.last]
         out.append(SearchPiece(
-            t_r, [float(sn[i]) for i in idx], [t_now + float(d[i]) for i in idx],
+            t_r, sn[a:b], [t_now + v for v in d[a:b]],
             lo if start_known else None, max(lo, left_out), None if start_known else (lambda pc=pc: edge("left", pc)),
             hi if end_known else None, min(hi, right_out), None if end_known else (lambda pc=pc: edge("right", pc)),
             tag=pc,

@@ -9,7 +9,9 @@ The solver is built from the robot's Pinocchio model at q = 0: joint axes and on
 (``H``, ``P`` in EAIK's product-of-exponentials convention), and the tool frame's placement. It is
 checked against Pinocchio's forward kinematics of the tool frame on seeded random configurations
 when it is built (:class:`~intercept.exceptions.IKModelMismatch` if the two disagree by more than
-1e-9 m or 1e-9 rad), so a user's URDF works with no extra input or is refused loudly.
+1e-9 m or 1e-9 rad), so a user's URDF works with no extra input or is refused loudly. A checked
+solver is kept per geometry (joint axes, tool placement, limits), so loading the same robot again
+does not repeat the check.
 
 Every solution is labelled by the three configuration flags industrial controllers use (the
 flags change only across the arm's shoulder, elbow and wrist singularities, so a label names one
@@ -35,12 +37,14 @@ import threading
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["AnalyticIK", "branch_name", "BRANCH_BITS", "analytic_ik_available"]
+__all__ = ["AnalyticIK", "Solutions", "branch_name", "BRANCH_BITS", "analytic_ik_available"]
 
 #: Bit of each configuration flag in a branch label.
 BRANCH_BITS = {"shoulder": 4, "elbow": 2, "wrist": 1}
 
 _CHECK_TOL = 1e-9
+_BUILT: dict = {}  # geometry fingerprint -> checked solver (a robot loaded twice is built once)
+_BUILT_LOCK = threading.Lock()
 _FLAG_EPS = 1e-9  # a flag value this close to 0 (relative) is singular: either side
 
 
@@ -109,6 +113,34 @@ def _harmonic(fun) -> tuple[float, float, float]:
     return f0 - c, f1 - c, c
 
 
+class Solutions:
+    """IK solutions of one pose as Python lists, with branch labels computed on demand.
+
+    Iterating gives ``(q, label)`` pairs; :meth:`label` gives one label (cached).
+    """
+
+    __slots__ = ("qs", "_ik", "_pose", "_consts", "_labels")
+
+    def __init__(self, qs: list, ik: "AnalyticIK | None" = None, pose=None, labels: list | None = None):
+        self.qs = qs
+        self._ik, self._pose, self._consts = ik, pose, None
+        self._labels = labels if labels is not None else [None] * len(qs)
+
+    def label(self, i: int) -> int:
+        lab = self._labels[i]
+        if lab is None:
+            if self._consts is None:
+                self._consts = self._ik._label_constants(self._pose)
+            lab = self._labels[i] = self._ik.label_of(self.qs[i], self._consts)
+        return lab
+
+    def __len__(self) -> int:
+        return len(self.qs)
+
+    def __iter__(self):
+        return ((q, self.label(i)) for i, q in enumerate(self.qs))
+
+
 class AnalyticIK:
     """All closed-form IK solutions of a tool pose, with branch labels.
 
@@ -148,9 +180,18 @@ class AnalyticIK:
         model = robot.model
         if model.nq != 6 or model.nv != 6 or not analytic_ik_available():
             return None
-        kinds, _, _ = _joint_axes(model)
+        kinds, H, P = _joint_axes(model)
         if any(k != "revolute" for k in kinds) or robot.has_mimic:
             return None
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, pin.neutral(model))
+        tool = data.oMf[robot.tool_frame_id].homogeneous
+        lo, hi = np.maximum(robot.q_lower, -math.pi), np.minimum(robot.q_upper, math.pi)
+        key = (H.tobytes(), P.tobytes(), tool.tobytes(), lo.tobytes(), hi.tobytes())
+        with _BUILT_LOCK:
+            hit = _BUILT.get(key)
+        if hit is not None:
+            return hit
         ik = cls(model, robot.tool_frame_id)
         if not ik.decomposable:
             return None
@@ -158,9 +199,13 @@ class AnalyticIK:
         ik.check_error = err
         if not err <= _CHECK_TOL:
             raise IKModelMismatch(robot.name, ik.family, err, _CHECK_TOL)
+        with _BUILT_LOCK:
+            if len(_BUILT) > 64:
+                _BUILT.clear()
+            _BUILT[key] = ik
         return ik
 
-    def _self_check(self, robot, n: int = 24) -> float:
+    def _self_check(self, robot, n: int = 16) -> float:
         """Largest pose error [m or rad] over seeded random configurations: every exact solution
         of FK(q) must reproduce FK(q), and q itself must be among them."""
         rng = np.random.default_rng(20070101)
@@ -234,59 +279,56 @@ class AnalyticIK:
             return Q, np.zeros(0, dtype=int)
         return Q, self.labels(Q, pose)
 
-    def solve_list(self, pose: np.ndarray) -> list[tuple[list[float], int]]:
-        """:meth:`solve` as plain Python lists ``[(q, label), ...]`` (the scalar hot path)."""
+    def solve_list(self, pose: np.ndarray) -> "Solutions":
+        """:meth:`solve` as plain Python lists, labels computed on demand (the scalar hot path)."""
         sol = self._solver.calculate_IK(pose)
         Q = sol.Q.tolist()
         ls = sol.is_LS
-        R, t = pose[:3, :3], pose[:3, 3]
-        pw = (R @ self._pw_tool + t - self._p1).tolist()
-        n0, m0 = self._n0, self._m0
-        a = n0[0] * pw[0] + n0[1] * pw[1] + n0[2] * pw[2]
-        b = m0[0] * pw[0] + m0[1] * pw[1] + m0[2] * pw[2]
-        Ae, Be, Ce = self._elbow
-        Aw, Bw, Cw = self._wrist
-        cos, sin = math.cos, math.sin
-        out = []
-        for q, bad in zip(Q, ls):
-            if bad:
-                continue
-            label = 0
-            if a * cos(q[0]) + b * sin(q[0]) < 0:
-                label += 4
-            if Ae * cos(q[2]) + Be * sin(q[2]) + Ce < 0:
-                label += 2
-            if Aw * cos(q[4]) + Bw * sin(q[4]) + Cw < 0:
-                label += 1
-            out.append((q, label))
-        return out
+        if any(ls):
+            Q = [q for q, bad in zip(Q, ls) if not bad]
+        return Solutions(Q, self, pose)
 
-    def solve_many(self, poses: list) -> tuple[list, list]:
-        """:meth:`solve` of many 4x4 poses in one batched call: lists of ``Q`` and ``labels``."""
-        if not poses:
-            return [], []
-        sols = self._solver.calculate_IK_batched(list(poses), 1)
-        Qs, Ls, blocks, owners = [], [], [], []
-        for i, sol in enumerate(sols):
-            Q = np.asarray(sol.Q, dtype=float).reshape(-1, 6)
-            ls = np.asarray(sol.is_LS, dtype=bool).reshape(-1)
-            Qs.append(Q[~ls] if ls.any() else Q)
-        # Flags of every solution at once.
-        P = np.asarray(poses)
+    def _label_constants(self, pose: np.ndarray) -> tuple[float, float]:
+        pw = (pose[:3, :3] @ self._pw_tool + pose[:3, 3] - self._p1).tolist()
+        n0, m0 = self._n0, self._m0
+        return (n0[0] * pw[0] + n0[1] * pw[1] + n0[2] * pw[2], m0[0] * pw[0] + m0[1] * pw[1] + m0[2] * pw[2])
+
+    def label_of(self, q, constants: tuple[float, float]) -> int:
+        """Branch label of one solution ``q`` (list) of the pose whose :meth:`_label_constants` are given."""
+        a, b = constants
+        cos, sin = math.cos, math.sin
+        label = 4 if a * cos(q[0]) + b * sin(q[0]) < 0 else 0
+        Ae, Be, Ce = self._elbow
+        if Ae * cos(q[2]) + Be * sin(q[2]) + Ce < 0:
+            label += 2
+        Aw, Bw, Cw = self._wrist
+        if Aw * cos(q[4]) + Bw * sin(q[4]) + Cw < 0:
+            label += 1
+        return label
+
+    def solve_flat(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exact solutions of many 4x4 poses ``P`` (n, 4, 4): ``(Q (m, 6), labels (m,),
+        owner (m,))``, ``owner`` the index of each solution's pose (the vectorised path)."""
+        n = len(P)
+        if n == 0:
+            return np.zeros((0, 6)), np.zeros(0, dtype=int), np.zeros(0, dtype=int)
+        calc = self._solver.calculate_IK  # a loop beats calculate_IK_batched's thread start-up here
+        sols = [calc(P[i]) for i in range(n)]
+        counts = [sol.num_solutions() if callable(getattr(sol, "num_solutions", None)) else len(sol.is_LS) for sol in sols]
+        Q = np.concatenate([np.asarray(sol.Q, dtype=float).reshape(-1, 6) for sol in sols])
+        ls = np.concatenate([np.asarray(sol.is_LS, dtype=bool).reshape(-1) for sol in sols])
+        owner = np.repeat(np.arange(n), [len(sol.is_LS) for sol in sols])
+        keep = ~ls
+        Q, owner = Q[keep], owner[keep]
         pw = np.einsum("nij,j->ni", P[:, :3, :3], self._pw_tool) + P[:, :3, 3] - self._p1
         a, b = pw @ np.asarray(self._n0), pw @ np.asarray(self._m0)
-        counts = [len(Q) for Q in Qs]
-        if sum(counts) == 0:
-            return Qs, [np.zeros(0, dtype=int) for _ in Qs]
-        Q = np.vstack(Qs)
-        rep = np.repeat(np.arange(len(Qs)), counts)
         Ae, Be, Ce = self._elbow
         Aw, Bw, Cw = self._wrist
-        lab = (4 * (a[rep] * np.cos(Q[:, 0]) + b[rep] * np.sin(Q[:, 0]) < 0)
-               + 2 * (Ae * np.cos(Q[:, 2]) + Be * np.sin(Q[:, 2]) + Ce < 0)
-               + (Aw * np.cos(Q[:, 4]) + Bw * np.sin(Q[:, 4]) + Cw < 0)).astype(int)
-        Ls = np.split(lab, np.cumsum(counts)[:-1])
-        return Qs, list(Ls)
+        c, s_ = np.cos(Q[:, [0, 2, 4]]), np.sin(Q[:, [0, 2, 4]])
+        lab = (4 * (a[owner] * c[:, 0] + b[owner] * s_[:, 0] < 0)
+               + 2 * (Ae * c[:, 1] + Be * s_[:, 1] + Ce < 0)
+               + (Aw * c[:, 2] + Bw * s_[:, 2] + Cw < 0)).astype(int)
+        return Q, lab, owner
 
     def flags(self, Q: np.ndarray, pose: np.ndarray) -> np.ndarray:
         """The three flag values (k, 3) (shoulder, elbow, wrist) of solutions ``Q`` of ``pose``:

@@ -109,7 +109,8 @@ class ArrivalTable:
     """t_r's curves on a grid of belt coordinates (durations from the start, no clock offset).
 
     Attributes:
-        s: node coordinates [m], increasing, from the window's start to its end.
+        s: node coordinates [m], increasing, from the window's start to its end (``s_list``:
+            the same as a list; ``duration_lists``: ``durations`` as lists).
         durations: curve key -> durations [s] at the nodes (inf where the curve does not exist).
         targets: curve key -> joint targets at the nodes (n, nq) (NaN rows where absent).
         slack: curve key -> joint-limit slack at the nodes (see :meth:`ArrivalModel.slack`;
@@ -125,6 +126,10 @@ class ArrivalTable:
     raws: dict = field(default_factory=dict)
     pieces: list = field(default_factory=list)
     extra_evaluations: int = 0
+
+    def __post_init__(self):
+        self.s_list = self.s.tolist()
+        self.duration_lists = {k: v.tolist() for k, v in self.durations.items()}
 
     @property
     def evaluations(self) -> int:
@@ -160,13 +165,16 @@ def _continuous(T_a: np.ndarray, T_b: np.ndarray, lo: np.ndarray, hi: np.ndarray
 def _split_pieces(key: tuple, d: np.ndarray, T: np.ndarray, lo, hi, rev, swivel_joint: bool) -> list[Piece]:
     out: list[Piece] = []
     n = d.size
+    fin = np.isfinite(d).tolist()
+    with np.errstate(invalid="ignore"):
+        smooth = (np.abs(np.diff(T, axis=0)) < JUMP).all(axis=1).tolist() if n > 1 else []
     i = 0
     while i < n:
-        if not math.isfinite(d[i]):
+        if not fin[i]:
             i += 1
             continue
         j = i
-        while j + 1 < n and math.isfinite(d[j + 1]) and _continuous(T[j], T[j + 1], lo, hi, rev, swivel_joint):
+        while j + 1 < n and fin[j + 1] and (smooth[j] or _continuous(T[j], T[j + 1], lo, hi, rev, swivel_joint)):
             j += 1
         out.append(Piece(key, i, j, i - 1 if i > 0 else None, j + 1 if j + 1 < n else None))
         i = j + 1
@@ -222,6 +230,9 @@ class ArrivalModel:
         self._lo_l, self._hi_l, self._q0_l = self._lo.tolist(), self._hi.tolist(), self.q0.tolist()
         self._rev_l = [bool(x) for x in self._rev]
         self._v_l, self._a_l, self._v2a_l = self._v.tolist(), self._a.tolist(), self._v2a.tolist()
+        self._inv_a_l = (1.0 / self._a).tolist()
+        self._inv_v_l = (1.0 / self._v).tolist()
+        self._v_over_a_l = (self._v / self._a).tolist()
 
     # ------------------------------------------------------------------ candidates
     def _allowed_labels(self, labels: np.ndarray) -> np.ndarray:
@@ -324,6 +335,79 @@ class ArrivalModel:
                 out.append((target, lab, "none", self._duration_list(target)))
         return out
 
+    def best_trapezoid(self, sols, swivel: str | None = None, label: int | None = None):
+        """The fastest candidate ``(target, label, direction, duration [s])`` of
+        :meth:`candidates_list` under the trapezoid law, or None: the same rule, computed with
+        the non-base joints' times shared by both base directions and a candidate abandoned as
+        soon as one joint alone is slower than the best so far."""
+        swivel = self.swivel if swivel is None else swivel
+        allowed = None if (self.branch == "any" or self.start_labels is None) else self.start_labels
+        lo, hi, q0, rev = self._lo_l, self._hi_l, self._q0_l, self._rev_l
+        inv_a, inv_v, v_a, lim = self._inv_a_l, self._inv_v_l, self._v_over_a_l, self._v2a_l
+        n = len(q0)
+        sqrt, ceil, floor = math.sqrt, math.ceil, math.floor
+        swivel_joint = self._swivel_joint
+        first = 1 if swivel_joint else 0
+        best_t, best = math.inf, None
+        filtered = label is not None or allowed is not None
+        for i, q in enumerate(sols.qs):
+            lab = sols.label(i) if filtered else i  # unfiltered: the label of the winner only
+            if filtered and ((label is not None and lab != label) or (allowed is not None and lab not in allowed)):
+                continue
+            target = list(q)
+            worst = 0.0
+            ok = True
+            for j in range(first, n):
+                v = q[j]
+                if rev[j]:
+                    x = v + TWO_PI * round((q0[j] - v) / TWO_PI)
+                    if x < lo[j] - 1e-12 or x > hi[j] + 1e-12:
+                        k_lo = ceil((lo[j] - v) / TWO_PI - 1e-12)
+                        k_hi = floor((hi[j] - v) / TWO_PI + 1e-12)
+                        if k_lo > k_hi:
+                            ok = False
+                            break
+                        x = v + TWO_PI * min(max(round((q0[j] - v) / TWO_PI), k_lo), k_hi)
+                    target[j] = x
+                elif v < lo[j] - 1e-12 or v > hi[j] + 1e-12:
+                    ok = False
+                    break
+                else:
+                    x = v
+                d = abs(x - q0[j])
+                t = 2.0 * sqrt(d * inv_a[j]) if d < lim[j] else d * inv_v[j] + v_a[j]
+                if t > worst:
+                    worst = t
+                    if worst >= best_t:
+                        ok = False
+                        break
+            if not ok:
+                continue
+            if not swivel_joint:
+                best_t, best = worst, (target, lab, "none", worst)
+                continue
+            v = q[0]
+            k_lo = ceil((lo[0] - v) / TWO_PI - 1e-12)
+            k_hi = floor((hi[0] - v) / TWO_PI + 1e-12)
+            up = max(ceil((q0[0] - 1e-12 - v) / TWO_PI), k_lo)
+            down = min(floor((q0[0] + 1e-12 - v) / TWO_PI), k_hi)
+            ups = (up <= k_hi, v + TWO_PI * up)
+            downs = (down >= k_lo, v + TWO_PI * down)
+            ccw, cw = (ups, downs) if self._sign > 0 else (downs, ups)
+            for direction, (exists, base) in (("ccw", ccw), ("cw", cw)):
+                if not exists or swivel not in ("any", direction):
+                    continue
+                d = abs(base - q0[0])
+                t = 2.0 * sqrt(d * inv_a[0]) if d < lim[0] else d * inv_v[0] + v_a[0]
+                total = t if t > worst else worst
+                if total < best_t:
+                    tgt = list(target)
+                    tgt[0] = base
+                    best_t, best = total, (tgt, lab, direction, total)
+        if best is not None and not filtered:
+            best = (best[0], sols.label(best[1]), best[2], best[3])
+        return best
+
     def _duration_list(self, target: list) -> float:
         if not self._trapezoid:
             return float(self.timing.duration(self.q0, np.array(target), self.v0))
@@ -369,7 +453,11 @@ class ArrivalModel:
         if not sols:
             rec = RobotArrival(s, math.inf, math.inf, None, "none", "grasp pose out of the arm's reach")
         else:
-            cands = self.candidates_list(sols, swivel)
+            if self._trapezoid:
+                pick = self.best_trapezoid(sols, swivel)
+                cands = [] if pick is None else [pick]
+            else:
+                cands = self.candidates_list(sols, swivel)
             if not cands:
                 rule = swivel or self.swivel
                 why = "every IK solution violates a joint limit" if self.branch == "any" else \
@@ -395,8 +483,12 @@ class ArrivalModel:
             if hit is not None:
                 return hit
         label, direction = key
-        cands = self.candidates_list(self._solve(s), None if direction == "none" else direction, label)
-        best = min((c for c in cands if c[2] == direction), key=lambda c: c[3], default=None)
+        sols = self._solve(s)
+        if self._trapezoid:
+            best = self.best_trapezoid(sols, None if direction == "none" else direction, label)
+        else:
+            cands = self.candidates_list(sols, None if direction == "none" else direction, label)
+            best = min((c for c in cands if c[2] == direction), key=lambda c: c[3], default=None)
         if best is None:
             rec = RobotArrival(s, math.inf, math.inf, None, "none", f"curve {branch_name(label)}/{direction} does not reach s")
         else:
@@ -414,15 +506,8 @@ class ArrivalModel:
         if np.isnan(s).any():
             raise InvalidInput("belt coordinates contain NaN")
         out = np.full(s.size, math.inf)
-        Qs, Ls = self.backend.solve_many(s)
-        rows, owners, labels = [], [], []
-        for i, (Q, L) in enumerate(zip(Qs, Ls)):
-            if len(Q):
-                rows.append(Q)
-                labels.append(L)
-                owners.append(np.full(len(Q), i))
-        if rows:
-            Q, L, own = np.vstack(rows), np.concatenate(labels), np.concatenate(owners)
+        Q, L, own = self.backend.solve_flat(s)
+        if len(Q):
             _, _, _, dur = self.candidates(Q, L)
             np.minimum.at(out, own[self.candidates_index(Q, L)], dur)
         return self.t_now + out
@@ -619,43 +704,29 @@ class ArrivalModel:
         Shared by every model of the same robot, belt and start configuration with the same
         rules (it does not depend on t_now or the object)."""
         key = self._table_key()
-        hit = self._shared.get(key)
+        hit = self._shared.get("tables", {}).get(key)
         if hit is not None:
             return hit, False
         conv = self.conveyor
         width = conv.s_max - conv.s_min
         n = min(GRID_MAX, max(3, int(math.ceil(width / GRID_STEP)) + 1))
         s = np.linspace(conv.s_min, conv.s_max, n)
-        Qs, Ls = self.backend.solve_many(s)
+        Q, L, own = self.backend.solve_flat(s)
         durations: dict = {}
         targets: dict = {}
-        nq = self.q0.size
-        rows = [(Q, L, np.full(len(Q), i)) for i, (Q, L) in enumerate(zip(Qs, Ls)) if len(Q)]
-        if rows:
-            Q = np.vstack([r[0] for r in rows])
-            L = np.concatenate([r[1] for r in rows])
-            own = np.concatenate([r[2] for r in rows])
-            T, Lc, D, dur = self.candidates(Q, L)
-            owner = own[self.candidates_index(Q, L)]
-            for j in np.argsort(dur)[::-1]:  # slowest first: the faster of two same-label rows wins
-                k = (int(Lc[j]), str(D[j]))
-                if k not in durations:
-                    durations[k] = np.full(n, math.inf)
-                    targets[k] = np.full((n, nq), np.nan)
-                durations[k][owner[j]] = dur[j]
-                targets[k][owner[j]] = T[j]
         slack: dict = {}
         raws: dict = {}
-        if rows:
-            allowed = self._allowed_labels(L)
-            for direction in self._directions():
-                sl = self._slack_rows(Q, direction)
-                for j in np.nonzero(allowed)[0]:
-                    k = (int(L[j]), direction)
-                    arr = slack.setdefault(k, np.full(n, np.nan))
-                    if np.isnan(arr[own[j]]) or sl[j] > arr[own[j]]:
-                        arr[own[j]] = sl[j]
-                        raws.setdefault(k, np.full((n, nq), np.nan))[own[j]] = Q[j]
+        if len(Q):
+            T, Lc, D, dur = self.candidates(Q, L)
+            owner = own[self.candidates_index(Q, L)]
+            dcode = np.select([D == "ccw", D == "cw"], [0, 1], 2)
+            self._scatter(Lc * 3 + dcode, owner, dur, T, n, durations, targets, np.inf, fastest=True)
+            allowed = np.nonzero(self._allowed_labels(L))[0]
+            for didx, direction in ((0, "ccw"), (1, "cw"), (2, "none")):
+                if direction not in self._directions():
+                    continue
+                sl = self._slack_rows(Q[allowed], direction)
+                self._scatter(L[allowed] * 3 + didx, own[allowed], sl, Q[allowed], n, slack, raws, np.nan, fastest=False)
         table = ArrivalTable(s, durations, targets, slack, raws)
         pieces = []
         for k in sorted(durations):
@@ -668,10 +739,31 @@ class ArrivalModel:
         pieces.sort(key=lambda p: (p.first, p.key))
         table.pieces = pieces
         table.extra_evaluations = extra
-        if len(self._shared) > 64:
-            self._shared.clear()
-        self._shared[key] = table
+        tables = self._shared.setdefault("tables", {})
+        if len(tables) >= 32:  # bounded: rules x timing laws x start velocities seen
+            tables.clear()
+        tables[key] = table
         return table, True
+
+    @staticmethod
+    def _scatter(code, owner, value, rows, n, values: dict, vectors: dict, fill, fastest: bool) -> None:
+        """Per curve code (label * 3 + direction index) and node, the row with the smallest
+        (``fastest``) or largest value: ``values[key]`` (n,) and ``vectors[key]`` (n, nq) arrays."""
+        if not len(code):
+            return
+        order = np.lexsort((value if fastest else -value, code * n + owner))
+        cell = (code * n + owner)[order]
+        keep = order[np.concatenate(([True], cell[1:] != cell[:-1]))]
+        codes, idx = np.unique(code[keep], return_inverse=True)
+        V = np.full((len(codes), n), fill, dtype=float)
+        R = np.full((len(codes), n, rows.shape[1]), np.nan)
+        V[idx, owner[keep]] = value[keep]
+        R[idx, owner[keep]] = rows[keep]
+        names = ("ccw", "cw", "none")
+        for i, c in enumerate(codes.tolist()):
+            key = (c // 3, names[c % 3])
+            values[key] = V[i]
+            vectors[key] = R[i]
 
     def _islands(self, key: tuple, s: np.ndarray, sl: np.ndarray) -> tuple[list, int]:
         """Pieces of curve ``key`` lying wholly between two nodes where a joint grazes its band
@@ -681,9 +773,10 @@ class ArrivalModel:
         label, direction = key
         out, spent = [], 0
         n = s.size
-        for i in range(n):
-            if not (np.isfinite(sl[i]) and sl[i] < 0):
-                continue
+        neg = np.isfinite(sl) & (sl < 0)
+        if not neg.any():
+            return out, spent
+        for i in np.nonzero(neg)[0].tolist():
             nb = [j for j in (i - 1, i + 1) if 0 <= j < n and np.isfinite(sl[j])]
             if not nb or any(sl[j] > sl[i] for j in nb):
                 continue

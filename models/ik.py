@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from .analytic_ik import Solutions
 from .conveyor import Conveyor
 from .robot import Robot
 
@@ -259,13 +260,21 @@ class NumericBranchIK:
             return self._none
         return sol.q.reshape(1, -1), np.array([-1])
 
-    def solve_list(self, s: float) -> list[tuple[list[float], int]]:
+    def solve_list(self, s: float) -> Solutions:
         sol = self.grasp.solve(s)
-        return [(sol.q.tolist(), -1)] if sol.success else []
+        return Solutions([sol.q.tolist()], labels=[-1]) if sol.success else Solutions([], labels=[])
 
-    def solve_many(self, s) -> tuple[list, list]:
-        out = [self.solve(x) for x in np.asarray(s, dtype=float).reshape(-1)]
-        return [o[0] for o in out], [o[1] for o in out]
+    def solve_flat(self, s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Solutions at every belt coordinate of ``s``: ``(Q (m, nq), labels (m,), owner (m,))``."""
+        rows, owner = [], []
+        for i, x in enumerate(np.asarray(s, dtype=float).reshape(-1)):
+            sol = self.grasp.solve(x)
+            if sol.success:
+                rows.append(sol.q)
+                owner.append(i)
+        nq = self._none[0].shape[1]
+        Q = np.array(rows, dtype=float).reshape(-1, nq)
+        return Q, np.full(len(rows), -1), np.array(owner, dtype=int)
 
     def start_labels(self, q0) -> frozenset:
         return frozenset({-1})
@@ -295,11 +304,15 @@ class AnalyticBranchIK:
     def solve(self, s: float) -> tuple[np.ndarray, np.ndarray]:
         return self.ik.solve(self.pose(s))
 
-    def solve_list(self, s: float) -> list[tuple[list[float], int]]:
+    def solve_list(self, s: float) -> Solutions:
         return self.ik.solve_list(self.pose(s))
 
-    def solve_many(self, s) -> tuple[list, list]:
-        return self.ik.solve_many([self.pose(x) for x in np.asarray(s, dtype=float).reshape(-1)])
+    def solve_flat(self, s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Solutions at every belt coordinate of ``s``: ``(Q (m, 6), labels (m,), owner (m,))``."""
+        s = np.asarray(s, dtype=float).reshape(-1)
+        P = np.broadcast_to(self._M, (s.size, 4, 4)).copy()
+        P[:, :3, 3] = self._p0 + s[:, None] * self._d
+        return self.ik.solve_flat(P)
 
     def start_labels(self, q0) -> frozenset:
         return self.ik.start_labels(q0, self.robot.fk(q0).homogeneous)

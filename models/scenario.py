@@ -290,8 +290,11 @@ class Scenario:
             r = self.robot
             law = make_timing(self.timing, r.v_max, r.a_max, r.j_max if self.timing == "ruckig" else None)
             ik = self.ik
+            labels = self._shared.get("start_labels")
+            if labels is None:
+                labels = self._shared["start_labels"] = ik.start_labels(self.q0)
             model = ArrivalModel(r, self.conveyor, ik, self.q0, self.t_now, law, self.swivel, self.branch,
-                                 ik.start_labels(self.q0), self.v0, self._shared)
+                                 labels, self.v0, self._shared)
             self._arrival = model
         return model
 

@@ -80,7 +80,10 @@ def test_analytic_ik_is_built_from_the_model_and_checked_at_load():
 
 
 def test_mismatch_is_a_clear_error(monkeypatch):
-    monkeypatch.setattr(AnalyticIK, "_self_check", lambda self, robot, n=24: 3e-6)
+    import intercept.models.analytic_ik as mod
+
+    monkeypatch.setattr(mod, "_BUILT", {})  # no solver checked before
+    monkeypatch.setattr(AnalyticIK, "_self_check", lambda self, robot, n=16: 3e-6)
     with pytest.raises(IKModelMismatch, match="disagrees with Pinocchio's forward kinematics by 3e-06"):
         Robot.preset("ur5")
 
@@ -259,8 +262,7 @@ def test_caches_are_bounded_in_a_replanning_loop():
     for k in range(1, 3001):
         sc = base.replace(t_now=base.t_now + 1e-6 * k)
         plan(sc)
-    tables = [k for k in base._shared if isinstance(k, tuple) and k[0] == "table"]
-    assert len(tables) == 1, "one table for every t_now"
+    assert len(base._shared["tables"]) == 1, "one table for every t_now"
     sc = base.replace()
     for x in np.linspace(-0.4, 0.4, CACHE_SIZE + 500):
         sc.robot_arrival_time(x)
