@@ -70,16 +70,24 @@ def solver_call_times(sc: Scenario, formulation: str, solver: str, warm_start: s
     return times
 
 
-def main() -> None:
+def main(argv=None) -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--random", type=int, default=20)
     ap.add_argument("--N", type=int, default=40)
-    args = ap.parse_args()
+    ap.add_argument("--quick", action="store_true", help="tiny size (the test suite's run): one preset, N=6, endpoint only")
+    args = ap.parse_args(argv)
     solvers = available_solvers()
+    global preset_names, FEASIBLE
+    formulations = ("endpoint", "trajectory")
+    if args.quick:
+        args.repeat, args.random, args.N = 1, 1, 6
+        FEASIBLE = ["front-center"]
+        preset_names = lambda: ("front-center",)  # noqa: E731
+        formulations = ("endpoint",)
     print(f"median time [ms] over presets x {args.repeat} repeats (trajectory N={args.N})")
     print(f"{'formulation':12s} {'solver':10s} {'warm':>10s} {'cold':>10s}")
-    for formulation in ("endpoint", "trajectory"):
+    for formulation in formulations:
         for solver in solvers:
             row = []
             for ws in ("search", "cold"):
@@ -94,7 +102,7 @@ def main() -> None:
 
     print(f"\nmedian nlpsol call alone [ms] over presets x directions x {args.repeat} repeats (solver built once)")
     print(f"{'formulation':12s} {'solver':10s} {'warm':>10s} {'cold':>10s}")
-    for formulation in ("endpoint", "trajectory"):
+    for formulation in formulations:
         for solver in solvers:
             row = []
             for ws in ("search", "cold"):
@@ -107,7 +115,7 @@ def main() -> None:
     print(f"\nsuccess rate over {len(FEASIBLE)} feasible presets + {args.random} seeded random variants (+ too-fast -> infeasible)")
     scenarios = [Scenario.preset(p) for p in FEASIBLE] + random_scenarios(args.random)
     refs = [plan(sc) for sc in scenarios]
-    for formulation in ("endpoint", "trajectory"):
+    for formulation in formulations:
         for solver in solvers:
             for ws in ("search", "cold"):
                 ok = total = 0

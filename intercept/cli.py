@@ -76,19 +76,22 @@ def _cmd_solve(args) -> int:
         print(json.dumps(d, indent=2))
         return 0
     print(f"scenario {scenario.name} ({scenario.robot.name}, belt {scenario.conveyor.speed:g} m/s, "
-          f"swivel {scenario.swivel}, timing {scenario.timing}), method {sol.method}")
+          f"swivel {scenario.swivel}, branch {scenario.branch}, timing {scenario.timing}), method {sol.method}")
     print(f"  status          {sol.status.value}")
     if sol.found:
         print(f"  mode            {sol.mode.value}")
         print(f"  catch at s      {sol.s:.5f} m  (tool at {', '.join(f'{x:.4f}' for x in sol.position)} m)")
         print(f"  catch time      {sol.catch_time:.5f} s  (robot {sol.robot_arrival:.5f} s, object {sol.object_arrival:.5f} s)")
         print(f"  swivel          {sol.swivel}")
+        print(f"  configuration   {sol.branch}")
         print(f"  joint target    [{', '.join(f'{x:.4f}' for x in sol.q)}] rad")
     else:
         print(f"  reason          {sol.message}")
     if sol.window is not None:
         print(f"  searched window [{sol.window[0]:.4f}, {sol.window[1]:.4f}] m")
-    print(f"  evaluations     {sol.evaluations} of t_r, {sol.iterations} iterations, {1e3 * sol.solve_time_s:.1f} ms")
+    table = sol.details.get("table_evaluations")
+    split = "" if not table else f" ({table} for the arrival table, shared by later objects)"
+    print(f"  evaluations     {sol.evaluations} of t_r{split}, {sol.iterations} iterations, {1e3 * sol.solve_time_s:.1f} ms")
     return 0
 
 
@@ -118,6 +121,7 @@ def _compare_rows(scenario, tol):
                 runs.append(("casadi", {"formulation": formulation, "solver": solver}))
     runs.append(("auto", {}))
     rows = []
+    scenario.arrival_model.table()  # the arrival table, shared by every method (not in their counts)
     for method, kw in runs:
         sol = plan(scenario.replace(), method=method, tol=tol, **kw)
         label = method if not kw else f"casadi {kw['formulation']}/{kw['solver']}"
@@ -142,7 +146,8 @@ def _cmd_compare(args) -> int:
     if args.json:
         print(json.dumps({"scenario": scenario.name, "rows": rows}, indent=2))
         return 0
-    print(f"scenario {scenario.name}: every method (tol {args.tol:g} s for the searches)")
+    print(f"scenario {scenario.name}: every method (tol {args.tol:g} s for the searches; the arrival table, "
+          f"{scenario.arrival_model.table()[0].evaluations} evaluations of t_r, is built once and not counted below)")
     if scenario.timing != "trapezoid":
         print(f"(no NLP rows: the NLP models the trapezoid law, this scenario uses {scenario.timing})")
     print(f"{'method':30s} {'status':12s} {'catch time [s]':>14s} {'s [m]':>9s} {'t_r evals':>9s} {'NLP iters':>9s} {'time [ms]':>10s}")
@@ -158,7 +163,7 @@ def _cmd_scenarios(args) -> int:
 
     for name in preset_names():
         desc = json.loads((SCENARIOS_DIR / f"{name}.json").read_text()).get("description", "")
-        print(f"{name:18s} {desc}")
+        print(f"{name:24s} {desc}")
     return 0
 
 

@@ -227,12 +227,11 @@ class ArrivalModel:
         self._v = np.asarray(robot.v_max, dtype=float)
         self._a = np.asarray(robot.a_max, dtype=float)
         self._v2a = self._v ** 2 / self._a
+        self._v_over_a = self._v / self._a
         self._lo_l, self._hi_l, self._q0_l = self._lo.tolist(), self._hi.tolist(), self.q0.tolist()
         self._rev_l = [bool(x) for x in self._rev]
         self._v_l, self._a_l, self._v2a_l = self._v.tolist(), self._a.tolist(), self._v2a.tolist()
-        self._inv_a_l = (1.0 / self._a).tolist()
-        self._inv_v_l = (1.0 / self._v).tolist()
-        self._v_over_a_l = (self._v / self._a).tolist()
+        self._v_over_a_l = self._v_over_a.tolist()
 
     # ------------------------------------------------------------------ candidates
     def _allowed_labels(self, labels: np.ndarray) -> np.ndarray:
@@ -343,7 +342,7 @@ class ArrivalModel:
         swivel = self.swivel if swivel is None else swivel
         allowed = None if (self.branch == "any" or self.start_labels is None) else self.start_labels
         lo, hi, q0, rev = self._lo_l, self._hi_l, self._q0_l, self._rev_l
-        inv_a, inv_v, v_a, lim = self._inv_a_l, self._inv_v_l, self._v_over_a_l, self._v2a_l
+        a_l, v_l, v_a, lim = self._a_l, self._v_l, self._v_over_a_l, self._v2a_l
         n = len(q0)
         sqrt, ceil, floor = math.sqrt, math.ceil, math.floor
         swivel_joint = self._swivel_joint
@@ -375,7 +374,7 @@ class ArrivalModel:
                 else:
                     x = v
                 d = abs(x - q0[j])
-                t = 2.0 * sqrt(d * inv_a[j]) if d < lim[j] else d * inv_v[j] + v_a[j]
+                t = 2.0 * sqrt(d / a_l[j]) if d < lim[j] else d / v_l[j] + v_a[j]  # as _durations, bit for bit
                 if t > worst:
                     worst = t
                     if worst >= best_t:
@@ -398,7 +397,7 @@ class ArrivalModel:
                 if not exists or swivel not in ("any", direction):
                     continue
                 d = abs(base - q0[0])
-                t = 2.0 * sqrt(d * inv_a[0]) if d < lim[0] else d * inv_v[0] + v_a[0]
+                t = 2.0 * sqrt(d / a_l[0]) if d < lim[0] else d / v_l[0] + v_a[0]
                 total = t if t > worst else worst
                 if total < best_t:
                     tgt = list(target)
@@ -423,7 +422,7 @@ class ArrivalModel:
     def _durations(self, T: np.ndarray) -> np.ndarray:
         if self._trapezoid:
             d = np.abs(T - self.q0)
-            t = np.where(d < self._v2a, 2.0 * np.sqrt(d / self._a), d / self._v + self._v / self._a)
+            t = np.where(d < self._v2a, 2.0 * np.sqrt(d / self._a), d / self._v + self._v_over_a)
             return t.max(axis=1)
         return np.array([float(self.timing.duration(self.q0, row, self.v0)) for row in T])
 

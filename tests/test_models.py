@@ -172,7 +172,7 @@ def test_scalar_and_vectorised_arrival_agree():
         one = np.array([sc.robot_arrival_time(x) for x in xs])
         np.testing.assert_array_equal(np.isfinite(vec), np.isfinite(one))
         fin = np.isfinite(one)
-        np.testing.assert_allclose(vec[fin], one[fin], rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(vec[fin], one[fin])  # the same arithmetic, bit for bit
         assert vec.shape == xs.shape and sc.robot_arrival_times(xs.reshape(3, -1)).shape == (3, 81)
 
 

@@ -1,0 +1,33 @@
+"""The benchmark scripts run on a tiny size, so they cannot rot (no time is asserted)."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+BENCH = Path(__file__).resolve().parent.parent / "benchmarks"
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", BENCH / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_bench_plan_runs(capsys):
+    rows = _load("bench_plan").main(["--quick"])
+    out = capsys.readouterr().out
+    assert "FK unit" in out and len(rows) == 4
+    for r in rows:
+        assert r["unit"] > 0 and r["t_r"] > 0 and r["first"] > 0 and r["next"] > 0 and r["load"] > 0
+        assert r["evals"] > 0  # the first plan builds the table
+
+
+def test_bench_optim_runs(capsys):
+    pytest.importorskip("casadi")
+    _load("bench_optim").main(["--quick"])
+    out = capsys.readouterr().out
+    assert "median time [ms]" in out and "success rate" in out
