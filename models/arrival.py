@@ -217,6 +217,7 @@ class ArrivalModel:
         self.start_labels = frozenset(start_labels) if start_labels is not None else None
         self._cache: OrderedDict = OrderedDict()
         self._lock = threading.Lock()
+        self._label_hint: dict = {}  # label -> index of its solution in the IK's last answer (a guess)
         self._shared = shared if shared is not None else {}
         self._lo = robot.q_lower
         self._hi = robot.q_upper
@@ -349,7 +350,17 @@ class ArrivalModel:
         first = 1 if swivel_joint else 0
         best_t, best = math.inf, None
         filtered = label is not None or allowed is not None
-        for i, q in enumerate(sols.qs):
+        indices = range(len(sols.qs))
+        if label is not None:  # one curve: find its solution, trying where it was last time first
+            hint = self._label_hint.get(label)
+            if hint is not None and hint < len(sols.qs) and sols.label(hint) == label:
+                indices = (hint,)
+            else:
+                indices = [i for i in indices if sols.label(i) == label][:1]
+                if indices:
+                    self._label_hint[label] = indices[0]
+        for i in indices:
+            q = sols.qs[i]
             lab = sols.label(i) if filtered else i  # unfiltered: the label of the winner only
             if filtered and ((label is not None and lab != label) or (allowed is not None and lab not in allowed)):
                 continue

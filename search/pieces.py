@@ -95,8 +95,9 @@ def _outlook(p: Piece, c1: float, c2: float):
     if not xs:
         return (p.start_bound if p.start is None else p.start, True, True)
     g = [c1 * x + c2 - t for x, t in zip(xs, v)]
-    start_cell = g[0] >= 0 or len(xs) == 1 or v[0] <= v[1]
-    end_cell = len(xs) == 1 or v[-1] <= v[-2]
+    # A cell between the piece's end and its outermost node (none if that end is a node).
+    start_cell = g[0] >= 0 or (p.start != xs[0] and (len(xs) == 1 or v[0] <= v[1]))
+    end_cell = p.end != xs[-1] and (len(xs) == 1 or v[-1] <= v[-2])
     first_ok = next((k for k, gk in enumerate(g) if gk >= 0), None)
     lb0 = p.start_bound if p.start is None else p.start
     if start_cell:
@@ -104,7 +105,7 @@ def _outlook(p: Piece, c1: float, c2: float):
     if first_ok is not None:
         return (xs[first_ok - 1], False, end_cell)
     best = max(range(len(g)), key=lambda k: g[k])
-    change = max(abs(g[best] - g[k]) for k in (best - 1, best + 1) if 0 <= k < len(g))
+    change = max((abs(g[best] - g[k]) for k in (best - 1, best + 1) if 0 <= k < len(g)), default=math.inf)
     if g[best] + 1.5 * change >= 0:  # a dip narrower than the table's spacing may reach t_o
         return (xs[best - 1] if best > 0 else lb0, False, end_cell)
     if end_cell:

@@ -29,7 +29,7 @@ EXPECTED_EVALUATIONS = {
     "rear-center": (28, 2, 5),
     "rear-center-cw": (28, 2, 5),
     "rear-center-ccw": (28, 2, 5),
-    "rear-center-any-branch": (28, 16, 47),  # 16 curves (8 branches x 2 directions)
+    "rear-center-any-branch": (28, 4, 16),  # 16 curves (8 branches x 2 directions)
     "too-fast": (28, 0, 0),  # the table alone shows t_r > t_o at every node, falling nowhere
 }
 EXPECTED_STATUS = {n: ("intercept", "optimal") for n in EXPECTED_EVALUATIONS}
