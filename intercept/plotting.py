@@ -136,7 +136,7 @@ def arrival_curves(scenario: Scenario, samples: int = 400, lo: float | None = No
             start_name = first.branch if first is not None else ""
     per: dict[str, np.ndarray] = {}
     if scenario.swivel == "any" and scenario.robot.base_is_vertical:
-        cand = {d: np.array([scenario.robot_arrival_time(x, swivel=d) for x in s]) for d in ("cw", "ccw")}
+        cand = {d: scenario.robot_arrival_times(s, swivel=d) for d in ("cw", "ccw")}
         if all(np.isfinite(v).any() for v in cand.values()):
             per = cand
     for v in (s, t_o, t_r, *per.values(), *([] if start is None else [start])):

@@ -510,20 +510,22 @@ class ArrivalModel:
         """t_r(s) in [s] on the scenario's clock (``inf`` where unreachable)."""
         return self.arrival(s, swivel).time
 
-    def times(self, s) -> np.ndarray:
-        """t_r at every belt coordinate of ``s`` (array-like) in [s]; one batched IK call."""
+    def times(self, s, swivel: str | None = None) -> np.ndarray:
+        """t_r at every belt coordinate of ``s`` (array-like) in [s]; one batched IK call.
+        ``swivel`` overrides the turning rule as in :meth:`arrival`."""
         s = np.asarray(s, dtype=float).reshape(-1)
         if np.isnan(s).any():
             raise InvalidInput("belt coordinates contain NaN")
         out = np.full(s.size, math.inf)
         Q, L, own = self.backend.solve_flat(s)
         if len(Q):
-            _, _, _, dur = self.candidates(Q, L)
-            np.minimum.at(out, own[self.candidates_index(Q, L)], dur)
+            _, _, _, dur = self.candidates(Q, L, swivel)
+            np.minimum.at(out, own[self.candidates_index(Q, L, swivel)], dur)
         return self.t_now + out
 
-    def candidates_index(self, Q, L) -> np.ndarray:
-        """Row index into ``Q`` of each row of ``candidates(Q, L)``."""
+    def candidates_index(self, Q, L, swivel: str | None = None) -> np.ndarray:
+        """Row index into ``Q`` of each row of ``candidates(Q, L, swivel)``."""
+        swivel = self.swivel if swivel is None else swivel
         keep = np.nonzero(self._allowed_labels(L))[0]
         Qk = Q[keep]
         lo, hi, q0, rev = self._lo, self._hi, self.q0, self._rev
@@ -538,9 +540,9 @@ class ArrivalModel:
         ok_up, ok_down = ok & (up <= k_hi[:, 0]), ok & (down >= k_lo[:, 0])
         ok_ccw, ok_cw = (ok_up, ok_down) if self._sign > 0 else (ok_down, ok_up)
         parts = []
-        if self.swivel in ("any", "ccw"):
+        if swivel in ("any", "ccw"):
             parts.append(keep[ok_ccw])
-        if self.swivel in ("any", "cw"):
+        if swivel in ("any", "cw"):
             parts.append(keep[ok_cw])
         return np.concatenate(parts)
 

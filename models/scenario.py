@@ -309,16 +309,17 @@ class Scenario:
         """
         return self.arrival_model.arrival(_belt_coordinate(s), _swivel_arg(swivel)).time
 
-    def robot_arrival_times(self, s) -> np.ndarray:
+    def robot_arrival_times(self, s, swivel: str | None = None) -> np.ndarray:
         """t_r at each belt coordinate of the array ``s`` [m], in [s] (``inf`` where unreachable):
-        one vectorised call, the same values as :meth:`robot_arrival_time` point by point."""
+        one vectorised call, the same values as :meth:`robot_arrival_time` point by point
+        (``swivel`` overrides the scenario's rule as there)."""
         try:
             arr = np.asarray(s, dtype=float)
         except (TypeError, ValueError) as exc:
             raise InvalidInput(f"belt coordinates must be an array of numbers in m, got {show_value(s)}") from exc
         if not np.all(np.isfinite(arr)):
             raise InvalidInput("belt coordinates must be finite numbers in m")
-        return self.arrival_model.times(arr.reshape(-1)).reshape(arr.shape)
+        return self.arrival_model.times(arr.reshape(-1), _swivel_arg(swivel)).reshape(arr.shape)
 
     def object_arrival_time(self, s: float) -> float:
         """t_o(s): time [s] at which the object reaches belt coordinate ``s`` [m]."""

@@ -38,14 +38,14 @@ def _cold_guess(scenario: Any, problem: RendezvousProblem, direction: str) -> tu
     reachable on q0's branch.
     """
     swivel = None if direction == "any" else direction
+    grid = np.linspace(problem.s_lo, problem.s_hi, COLD_GRID)
+    times = scenario.robot_arrival_times(grid, swivel)  # one vectorised call over the grid
     best, prev = None, None
-    for s in np.linspace(problem.s_lo, problem.s_hi, COLD_GRID):
-        s = float(s)
-        arr = scenario.robot_arrival(s, swivel)
-        if not arr.reachable:
+    for s, t_r in zip(grid.tolist(), times.tolist()):
+        if not math.isfinite(t_r):
             prev = None
             continue
-        late = arr.time - problem.time_of_s(s)
+        late = t_r - problem.time_of_s(s)
         if late <= 0.0:
             if prev is not None:
                 s_prev, late_prev = prev
@@ -53,11 +53,13 @@ def _cold_guess(scenario: Any, problem: RendezvousProblem, direction: str) -> tu
                 mid = scenario.robot_arrival(s_mid, swivel)
                 if mid.reachable:
                     return problem.time_of_s(s_mid), np.array(mid.q, dtype=float)
-            return problem.time_of_s(s), np.array(arr.q, dtype=float)
+            return problem.time_of_s(s), np.array(scenario.robot_arrival(s, swivel).q, dtype=float)
         prev = (s, late)
         if best is None or late < best[0]:
-            best = (late, problem.time_of_s(s), np.array(arr.q, dtype=float))
-    return None if best is None else (best[1], best[2])
+            best = (late, s)
+    if best is None:
+        return None
+    return problem.time_of_s(best[1]), np.array(scenario.robot_arrival(best[1], swivel).q, dtype=float)
 
 
 def _search_guess(scenario: Any, direction: str) -> tuple[float, np.ndarray] | None:
