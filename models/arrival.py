@@ -33,6 +33,7 @@ from .robot import Robot
 __all__ = ["SWIVEL_DIRECTIONS", "BRANCH_RULES", "RobotArrival", "ArrivalModel", "ArrivalTable", "Piece", "CurveKey"]
 
 SWIVEL_DIRECTIONS = ("any", "cw", "ccw")
+DIRECTIONS = ("ccw", "cw", "none")  # curve direction codes 0, 1, 2
 BRANCH_RULES = ("any", "start")
 TWO_PI = 2.0 * math.pi
 EDGE_XTOL = 1e-9  # [m]: exact piece edges are located to this
@@ -162,12 +163,11 @@ def _continuous(T_a: np.ndarray, T_b: np.ndarray, lo: np.ndarray, hi: np.ndarray
     return True
 
 
-def _split_pieces(key: tuple, d: np.ndarray, T: np.ndarray, lo, hi, rev, swivel_joint: bool) -> list[Piece]:
+def _split_pieces(key: tuple, fin: list, smooth: list, T: np.ndarray, lo, hi, rev, swivel_joint: bool) -> list[Piece]:
+    """Runs of nodes where curve ``key`` is finite (``fin``) and continuous between neighbours
+    (``smooth``: no target change of JUMP or more; otherwise :func:`_continuous` decides)."""
     out: list[Piece] = []
-    n = d.size
-    fin = np.isfinite(d).tolist()
-    with np.errstate(invalid="ignore"):
-        smooth = (np.abs(np.diff(T, axis=0)) < JUMP).all(axis=1).tolist() if n > 1 else []
+    n = len(fin)
     i = 0
     while i < n:
         if not fin[i]:
@@ -242,45 +242,48 @@ class ArrivalModel:
 
     def candidates(self, Q: np.ndarray, labels: np.ndarray, swivel: str | None = None):
         """Joint targets of IK solutions ``Q`` (k, nq): ``(targets (m, nq), labels (m,),
-        directions (m,) of "ccw"/"cw"/"none", durations (m,) [s])``, one row per admissible
-        (solution, base direction) with every joint within its limits."""
+        direction codes (m,) (:data:`DIRECTIONS` index: 0 ccw, 1 cw, 2 none), durations (m,)
+        [s], rows (m,))``, one row per admissible (solution, base direction) with every joint
+        within its limits; ``rows`` indexes ``Q``."""
         swivel = self.swivel if swivel is None else swivel
-        keep = self._allowed_labels(labels)
-        Q, labels = Q[keep], labels[keep]
+        keep = np.nonzero(self._allowed_labels(labels))[0]
         n = self.q0.size
-        empty = (np.zeros((0, n)), np.zeros(0, dtype=int), np.zeros(0, dtype="<U4"), np.zeros(0))
-        if len(Q) == 0:
+        empty = (np.zeros((0, n)), np.zeros(0, dtype=int), np.zeros(0, dtype=int), np.zeros(0), np.zeros(0, dtype=int))
+        if len(keep) == 0:
             return empty
+        Qk, Lk = Q[keep], labels[keep]
         lo, hi, q0, rev = self._lo, self._hi, self.q0, self._rev
-        k_lo = np.ceil((lo - Q) / TWO_PI - 1e-12)
-        k_hi = np.floor((hi - Q) / TWO_PI + 1e-12)
-        k_near = np.clip(np.round((q0 - Q) / TWO_PI), k_lo, k_hi)
-        T = np.where(rev, Q + TWO_PI * k_near, Q)
-        ok = np.where(rev, k_lo <= k_hi, (Q >= lo - 1e-12) & (Q <= hi + 1e-12)).all(axis=1)
+        k_lo = np.ceil((lo - Qk) / TWO_PI - 1e-12)
+        k_hi = np.floor((hi - Qk) / TWO_PI + 1e-12)
+        k_near = np.clip(np.round((q0 - Qk) / TWO_PI), k_lo, k_hi)
+        T = np.where(rev, Qk + TWO_PI * k_near, Qk)
+        ok = np.where(rev, k_lo <= k_hi, (Qk >= lo - 1e-12) & (Qk <= hi + 1e-12)).all(axis=1)
         if self._swivel_joint:
-            v = Q[:, 0]
+            v = Qk[:, 0]
             up = np.maximum(np.ceil((q0[0] - 1e-12 - v) / TWO_PI), k_lo[:, 0])
             down = np.minimum(np.floor((q0[0] + 1e-12 - v) / TWO_PI), k_hi[:, 0])
             ok_up, ok_down = ok & (up <= k_hi[:, 0]), ok & (down >= k_lo[:, 0])
-            T_up, T_down = T.copy(), T.copy()
-            T_up[:, 0] = v + TWO_PI * up
-            T_down[:, 0] = v + TWO_PI * down
             # +1: the base angle grows counter-clockwise seen from above.
-            (T_ccw, ok_ccw), (T_cw, ok_cw) = ((T_up, ok_up), (T_down, ok_down)) if self._sign > 0 else ((T_down, ok_down), (T_up, ok_up))
+            (b_ccw, ok_ccw), (b_cw, ok_cw) = ((up, ok_up), (down, ok_down)) if self._sign > 0 else ((down, ok_down), (up, ok_up))
             parts = []
-            if swivel in ("any", "ccw"):
-                parts.append((T_ccw[ok_ccw], labels[ok_ccw], "ccw"))
-            if swivel in ("any", "cw"):
-                parts.append((T_cw[ok_cw], labels[ok_cw], "cw"))
+            for code, base, okd, name in ((0, b_ccw, ok_ccw, "ccw"), (1, b_cw, ok_cw, "cw")):
+                if swivel in ("any", name):
+                    sel = np.nonzero(okd)[0]
+                    Td = T[sel]
+                    Td[:, 0] = v[sel] + TWO_PI * base[sel]
+                    parts.append((Td, sel, code))
+            if not parts:
+                return empty
             T = np.vstack([p[0] for p in parts])
-            L = np.concatenate([p[1] for p in parts])
-            D = np.concatenate([np.full(len(p[1]), p[2], dtype="<U4") for p in parts])
+            sel = np.concatenate([p[1] for p in parts])
+            D = np.concatenate([np.full(len(p[1]), p[2]) for p in parts])
         else:
-            T, L = T[ok], labels[ok]
-            D = np.full(len(L), "none", dtype="<U4")
+            sel = np.nonzero(ok)[0]
+            T = T[sel]
+            D = np.full(len(sel), 2)
         if len(T) == 0:
             return empty
-        return T, L, D, self._durations(T)
+        return T, Lk[sel], D, self._durations(T), keep[sel]
 
     def candidates_list(self, sols, swivel: str | None = None, label: int | None = None) -> list:
         """:meth:`candidates` in plain Python for the scalar hot path: ``[(target, label,
@@ -519,32 +522,9 @@ class ArrivalModel:
         out = np.full(s.size, math.inf)
         Q, L, own = self.backend.solve_flat(s)
         if len(Q):
-            _, _, _, dur = self.candidates(Q, L, swivel)
-            np.minimum.at(out, own[self.candidates_index(Q, L, swivel)], dur)
+            _, _, _, dur, rows = self.candidates(Q, L, swivel)
+            np.minimum.at(out, own[rows], dur)
         return self.t_now + out
-
-    def candidates_index(self, Q, L, swivel: str | None = None) -> np.ndarray:
-        """Row index into ``Q`` of each row of ``candidates(Q, L, swivel)``."""
-        swivel = self.swivel if swivel is None else swivel
-        keep = np.nonzero(self._allowed_labels(L))[0]
-        Qk = Q[keep]
-        lo, hi, q0, rev = self._lo, self._hi, self.q0, self._rev
-        k_lo = np.ceil((lo - Qk) / TWO_PI - 1e-12)
-        k_hi = np.floor((hi - Qk) / TWO_PI + 1e-12)
-        ok = np.where(rev, k_lo <= k_hi, (Qk >= lo - 1e-12) & (Qk <= hi + 1e-12)).all(axis=1)
-        if not self._swivel_joint:
-            return keep[ok]
-        v = Qk[:, 0]
-        up = np.maximum(np.ceil((q0[0] - 1e-12 - v) / TWO_PI), k_lo[:, 0])
-        down = np.minimum(np.floor((q0[0] + 1e-12 - v) / TWO_PI), k_hi[:, 0])
-        ok_up, ok_down = ok & (up <= k_hi[:, 0]), ok & (down >= k_lo[:, 0])
-        ok_ccw, ok_cw = (ok_up, ok_down) if self._sign > 0 else (ok_down, ok_up)
-        parts = []
-        if swivel in ("any", "ccw"):
-            parts.append(keep[ok_ccw])
-        if swivel in ("any", "cw"):
-            parts.append(keep[ok_cw])
-        return np.concatenate(parts)
 
     # ------------------------------------------------------------------ joint-limit slack
     def _band(self, j: int, direction: str) -> tuple[float, float]:
@@ -729,10 +709,8 @@ class ArrivalModel:
         slack: dict = {}
         raws: dict = {}
         if len(Q):
-            T, Lc, D, dur = self.candidates(Q, L)
-            owner = own[self.candidates_index(Q, L)]
-            dcode = np.select([D == "ccw", D == "cw"], [0, 1], 2)
-            self._scatter(Lc * 3 + dcode, owner, dur, T, n, durations, targets, np.inf, fastest=True)
+            T, Lc, dcode, dur, rows = self.candidates(Q, L)
+            self._scatter(Lc * 3 + dcode, own[rows], dur, T, n, durations, targets, np.inf, fastest=True)
             allowed = np.nonzero(self._allowed_labels(L))[0]
             for didx, direction in ((0, "ccw"), (1, "cw"), (2, "none")):
                 if direction not in self._directions():
@@ -741,13 +719,22 @@ class ArrivalModel:
                 self._scatter(L[allowed] * 3 + didx, own[allowed], sl, Q[allowed], n, slack, raws, np.nan, fastest=False)
         table = ArrivalTable(s, durations, targets, slack, raws)
         pieces = []
-        for k in sorted(durations):
-            pieces.extend(_split_pieces(k, durations[k], targets[k], self._lo, self._hi, self._rev, self._swivel_joint))
+        if durations:
+            keys = sorted(durations)
+            fin = np.isfinite(np.array([durations[k] for k in keys]))
+            TT = np.array([targets[k] for k in keys])
+            with np.errstate(invalid="ignore"):
+                smooth = (np.abs(np.diff(TT, axis=1)) < JUMP).all(axis=2)
+            for k, f, sm, T in zip(keys, fin.tolist(), smooth.tolist(), TT):
+                pieces.extend(_split_pieces(k, f, sm, T, self._lo, self._hi, self._rev, self._swivel_joint))
         extra = 0
-        for k in sorted(slack):
-            found, spent = self._islands(k, s, slack[k])
-            pieces.extend(found)
-            extra += spent
+        if slack:
+            keys = sorted(slack)
+            SL = np.array([slack[k] for k in keys])
+            for k, i in self._island_candidates(SL):
+                found, spent = self._islands(keys[k], s, SL[k], [i])
+                pieces.extend(found)
+                extra += spent
         pieces.sort(key=lambda p: (p.first, p.key))
         table.pieces = pieces
         table.extra_evaluations = extra
@@ -777,7 +764,26 @@ class ArrivalModel:
             values[key] = V[i]
             vectors[key] = R[i]
 
-    def _islands(self, key: tuple, s: np.ndarray, sl: np.ndarray) -> tuple[list, int]:
+    @staticmethod
+    def _island_candidates(SL: np.ndarray) -> list[tuple[int, int]]:
+        """(curve, node) pairs where a slack row (one per curve) is negative at a local maximum
+        close enough to 0 that it may peak above 0 between the node and a neighbour."""
+        K, n = SL.shape
+        with np.errstate(invalid="ignore"):
+            neg = np.isfinite(SL) & (SL < 0)
+            if not neg.any():
+                return []
+            left = np.full((K, n), np.nan)
+            right = np.full((K, n), np.nan)
+            left[:, 1:], right[:, :-1] = SL[:, :-1], SL[:, 1:]
+            has = np.isfinite(left) | np.isfinite(right)
+            peak = ~(left > SL) & ~(right > SL)
+            change = np.fmax(np.abs(SL - left), np.abs(SL - right))
+            near = SL + 1.5 * change >= 0
+        ks, ii = np.nonzero(neg & has & peak & near)
+        return list(zip(ks.tolist(), ii.tolist()))
+
+    def _islands(self, key: tuple, s: np.ndarray, sl: np.ndarray, nodes=None) -> tuple[list, int]:
         """Pieces of curve ``key`` lying wholly between two nodes where a joint grazes its band
         (slack < 0 at every node, with a local maximum close enough to 0 that it may peak above
         0 in between): found by a golden-section search for the slack's maximum, their ends by
@@ -788,7 +794,7 @@ class ArrivalModel:
         neg = np.isfinite(sl) & (sl < 0)
         if not neg.any():
             return out, spent
-        for i in np.nonzero(neg)[0].tolist():
+        for i in (np.nonzero(neg)[0].tolist() if nodes is None else nodes):
             nb = [j for j in (i - 1, i + 1) if 0 <= j < n and np.isfinite(sl[j])]
             if not nb or any(sl[j] > sl[i] for j in nb):
                 continue
