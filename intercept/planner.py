@@ -145,18 +145,23 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
     window, why = search_window(scenario)
     if window is None:
         return _no_solution(method, t0, None, why)
+    am = scenario.arrival_model
+    n0 = am.evaluations
     pieces, table, built = _search_pieces(scenario, window)
-    table_evals = table.evaluations if built else 0
+    n1 = am.evaluations
+    table_evals = n1 - n0  # 0 when the table was already built
     if not table.pieces:
         return _no_solution(method, t0, window, "no IK solution of the grasp pose within the joint limits anywhere in the "
                             "window" + (" on the start configuration's branch" if scenario.branch == "start" else ""),
                             table_evals, 0, {"table_evaluations": table_evals, "search_evaluations": 0, "tol": tol})
     c1, c2 = scenario.object_line
     found = earliest_on_pieces(pieces, c1, c2, tol=tol, method=method)
-    evaluations = found.evaluations + table_evals
+    arr = am.arrival_on(found.root, found.piece.tag.key) if found.root is not None else None
+    search_evals = am.evaluations - n1  # every point computed after the table, the record's too
+    evaluations = table_evals + search_evals
     base_details = {"iterates": [list(p) for p in found.iterates], "iterate_phases": list(found.phases),
                     "pieces": list(found.searched), "tol": tol,
-                    "table_evaluations": table_evals, "search_evaluations": found.evaluations,
+                    "table_evaluations": table_evals, "search_evaluations": search_evals,
                     "edge_evaluations": found.edge_evaluations}
     if found.root is None:
         msg = ("t_r > t_o over the whole searched window: the robot cannot catch the object" if found.searched else
@@ -165,7 +170,6 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
         return _no_solution(method, t0, window, msg, evaluations, 0, details)
     s_c, res = found.root, found.result
     key = found.piece.tag.key
-    arr = scenario.arrival_model.arrival_on(s_c, key)
     iterations = res.search.iterations if res.search is not None else 0
     details = {
         "kind": res.kind,

@@ -218,6 +218,7 @@ class ArrivalModel:
         self._cache: OrderedDict = OrderedDict()
         self._lock = threading.Lock()
         self._label_hint: dict = {}  # label -> index of its solution in the IK's last answer (a guess)
+        self._evals = threading.local()  # point evaluations per thread (see evaluations)
         self._shared = shared if shared is not None else {}
         self._lo = robot.q_lower
         self._hi = robot.q_upper
@@ -451,7 +452,17 @@ class ArrivalModel:
     def _solve(self, s: float) -> list:
         if math.isnan(s):
             raise InvalidInput("belt coordinate s is NaN")
+        self._count(1)
         return self.backend.solve_list(s)
+
+    def _count(self, n: int) -> None:
+        self._evals.n = getattr(self._evals, "n", 0) + n
+
+    @property
+    def evaluations(self) -> int:
+        """Point evaluations of t_r (one IK of every branch each) made by this thread so far:
+        the difference over a call is what that call cost (cache hits are free)."""
+        return getattr(self._evals, "n", 0)
 
     def arrival(self, s: float, swivel: str | None = None) -> RobotArrival:
         """The fastest admissible arrival at ``s`` [m] (cached per (s, swivel))."""
@@ -521,6 +532,7 @@ class ArrivalModel:
             raise InvalidInput("belt coordinates contain NaN")
         out = np.full(s.size, math.inf)
         Q, L, own = self.backend.solve_flat(s)
+        self._count(int(s.size))
         if len(Q):
             _, _, _, dur, rows = self.candidates(Q, L, swivel)
             np.minimum.at(out, own[rows], dur)
@@ -704,6 +716,7 @@ class ArrivalModel:
         n = min(GRID_MAX, max(3, int(math.ceil(width / GRID_STEP)) + 1))
         s = np.linspace(conv.s_min, conv.s_max, n)
         Q, L, own = self.backend.solve_flat(s)
+        self._count(int(s.size))
         durations: dict = {}
         targets: dict = {}
         slack: dict = {}
@@ -839,13 +852,36 @@ class ArrivalModel:
             if not target.reachable:
                 continue
             held = self._held(qm, target.q)
-            lo_x, n1 = self._limit_root(key, m, float(s[max(i - 1, 0)]), held, EDGE_XTOL)
-            hi_x, n2 = self._limit_root(key, m, float(s[min(i + 1, n - 1)]), held, EDGE_XTOL)
+            # The nearest node on each side of m bounds the island (the window's ends at the ends).
+            left_node = float(s[i]) if m > s[i] else float(s[max(i - 1, 0)])
+            right_node = float(s[i]) if m < s[i] else float(s[min(i + 1, n - 1)])
+            lo_x, n1 = self._island_edge(key, m, left_node, held)
+            hi_x, n2 = self._island_edge(key, m, right_node, held)
             spent += n1 + n2
             first = i - 1 if m < s[i] else i
             out.append(Piece(key, max(first, 0), max(first, 0), max(first, 0), min(first + 1, n - 1),
                              lo_x if lo_x is not None else m, hi_x if hi_x is not None else m, m))
         return out, spent
+
+    def _island_edge(self, key: tuple, m: float, out: float, held) -> tuple[float, int]:
+        """An end of the island around ``m`` towards ``out``: regula falsi on the held slack,
+        or (the branch has no IK solution at ``out``, or the slack does not change sign there)
+        bisection on "the curve exists". Returns the last point on the island and evaluations."""
+        x, k = self._limit_root(key, m, out, held, EDGE_XTOL)
+        if x is not None:
+            return x, k
+        a, b = m, out
+        if self.arrival_on(b, key).reachable:  # the curve does not end towards out: the node bounds it
+            return b, k + 1
+        k += 1
+        while abs(b - a) > EDGE_XTOL:
+            mid = 0.5 * (a + b)
+            k += 1
+            if self.arrival_on(mid, key).reachable:
+                a = mid
+            else:
+                b = mid
+        return a, k
 
     def locate_edge(self, piece: Piece, side: str, table: ArrivalTable, xtol: float = EDGE_XTOL) -> tuple[float, int]:
         """The exact end of ``piece`` on ``side`` ("left"/"right") to ``xtol`` [m]: the last

@@ -11,7 +11,7 @@ start before the best point found.
 A piece's ends are either known numbers (the window's bounds) or exact edges located on demand
 by a callable (an edge costs evaluations, so it is located only where the catch can lie next to
 it: at a left end when the robot is already early at the first node or t_r falls towards that
-end, at a right end only when nothing earlier was admissible and t_r falls towards it).
+end, at a right end only when nothing earlier was admissible and t_o - t_r rises towards it).
 """
 
 from __future__ import annotations
@@ -97,7 +97,7 @@ def _outlook(p: Piece, c1: float, c2: float):
     g = [c1 * x + c2 - t for x, t in zip(xs, v)]
     # A cell between the piece's end and its outermost node (none if that end is a node).
     start_cell = g[0] >= 0 or (p.start != xs[0] and (len(xs) == 1 or v[0] <= v[1]))
-    end_cell = p.end != xs[-1] and (len(xs) == 1 or v[-1] <= v[-2])
+    end_cell = p.end != xs[-1] and (len(xs) == 1 or g[-1] >= g[-2])  # t_o - t_r rises towards the end
     first_ok = next((k for k, gk in enumerate(g) if gk >= 0), None)
     lb0 = p.start_bound if p.start is None else p.start
     if start_cell:

@@ -177,7 +177,7 @@ def test_waiting_mode_at_window_start():
     sol = plan(sc)
     assert sol.mode is Mode.WAITING and sol.s == pytest.approx(-0.4)
     assert sol.robot_arrival < sol.object_arrival == sol.catch_time
-    assert sol.details["search_evaluations"] == 0  # the table already has t_r at the window's start
+    assert sol.details["search_evaluations"] == 1  # the table has t_r there; one evaluation gives the joint target
 
 
 def test_window_is_cut_where_the_object_has_passed():

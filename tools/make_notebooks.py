@@ -394,8 +394,8 @@ for name in SWEEP:
         for j, v in enumerate(SPEEDS):
             sc = base.replace(conveyor=dataclasses.replace(base.conveyor, speed=float(v)))
             for i, tol in enumerate(TOLS):
-                sol = plan(sc, method=m, tol=tol)
-                n[i, j] = sol.details["search_evaluations"]  # per object: the table is shared
+                sol = plan(sc.replace(), method=m, tol=tol)  # a fresh t_r cache, the table shared
+                n[i, j] = sol.details["iterate_phases"].count("search")  # Alg. 4.1 / 4.2's own points
                 kind[i, j] = "-" if not sol.found else ("w" if sol.mode.value == "waiting" else "")
         counts[name, m], kinds[name, m] = n, kind
 """),
@@ -442,8 +442,9 @@ cost 4.2 one or two evaluations more than 4.1 (the red cells, if any): each of i
 evaluates both the midpoint and the chord point, and bisection's midpoint sometimes happens to
 land within `tol` first. The bracket phase costs nothing here: the arrival table (about 30 points over the window, built once per
 robot, belt and start state and shared by every object) brackets the crossing, so the counts
-above are what each further object costs; at `tol = 1e-2` a table node is often already within
-`tol` of the crossing.
+above are the search phase's own points (what Algorithms 4.1 and 4.2 differ in; exact piece
+edges and the joint target's evaluation come on top, the same for both); at `tol = 1e-2` a table
+node is often already within `tol` of the crossing.
 """),
 ]
 
