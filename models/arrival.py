@@ -21,11 +21,13 @@ from __future__ import annotations
 import math
 import threading
 from collections import OrderedDict
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from intercept.exceptions import InvalidInput
+
+from intercept.search.tabulated import dip_cells
 
 from .analytic_ik import branch_name
 from .robot import Robot
@@ -41,6 +43,7 @@ JUMP = 0.5 * math.pi  # [rad or m]: a target change this large between table nod
 GRID_STEP = 0.03  # [m]: table node spacing along the window
 GRID_MAX = 400  # nodes at most (a wider window gets a coarser grid)
 CACHE_SIZE = 4096  # arrival records kept per model (least recently used dropped)
+REACH_SLACK = 0.5  # [rad or m]: slack deficits next to a reach edge that are checked for an island
 
 #: A curve of t_r: (branch label, base direction). Label -1: the numeric IK's one branch.
 CurveKey = tuple
@@ -87,7 +90,8 @@ class Piece:
             between two nodes, both are the index of the node before it).
         left_out, right_out: indices of the table nodes just outside it (None where the piece
             runs to the end of the table, i.e. of the tracking window).
-        lo_exact, hi_exact: its exact ends [m] where already located (islands), else None.
+        lo_exact, hi_exact: its exact ends [m] where already located (islands, and ends next to a
+            reach edge resolved when the table was built), else None.
         probe: a belt coordinate [m] inside an island (None for other pieces).
     """
 
@@ -744,10 +748,16 @@ class ArrivalModel:
         if slack:
             keys = sorted(slack)
             SL = np.array([slack[k] for k in keys])
-            for k, i in self._island_candidates(SL):
+            for k, i in self._island_candidates(SL, s):
                 found, spent = self._islands(keys[k], s, SL[k], [i])
                 pieces.extend(found)
                 extra += spent
+            for k, i, j in self._reach_island_candidates(SL):
+                found, spent = self._reach_island(keys[k], s, SL[k], i, j)
+                pieces.extend(found)
+                extra += spent
+        pieces, spent = self._reach_cells(pieces, table)
+        extra += spent
         pieces.sort(key=lambda p: (p.first, p.key))
         table.pieces = pieces
         table.extra_evaluations = extra
@@ -778,9 +788,26 @@ class ArrivalModel:
             vectors[key] = R[i]
 
     @staticmethod
-    def _island_candidates(SL: np.ndarray) -> list[tuple[int, int]]:
+    def _island_candidates(SL: np.ndarray, s: np.ndarray | None = None) -> list[tuple[int, int]]:
         """(curve, node) pairs where a slack row (one per curve) is negative at a local maximum
-        close enough to 0 that it may peak above 0 between the node and a neighbour."""
+        close enough to 0 that it may peak above 0 between the node and a neighbour, or where
+        the secants of the neighbouring cells meet above 0 (:func:`~intercept.search.tabulated.dip_cells`:
+        the slack is piecewise smooth with kinks where its best 2*pi multiple or its worst joint
+        changes)."""
+        out = set(ArrivalModel._local_peaks(SL))
+        if s is not None:
+            xs = s.tolist()
+            for k, row in enumerate(SL.tolist()):
+                if not any(v < 0 for v in row if v == v):
+                    continue
+                for a, b in dip_cells(xs, [v if v == v else -math.inf for v in row]):
+                    cell = [i for i in (a, b) if row[i] == row[i] and row[i] < 0]
+                    if len(cell) == 2:
+                        out.add((k, a if row[a] >= row[b] else b))
+        return sorted(out)
+
+    @staticmethod
+    def _local_peaks(SL: np.ndarray) -> list[tuple[int, int]]:
         K, n = SL.shape
         with np.errstate(invalid="ignore"):
             neg = np.isfinite(SL) & (SL < 0)
@@ -796,6 +823,43 @@ class ArrivalModel:
         ks, ii = np.nonzero(neg & has & peak & near)
         return list(zip(ks.tolist(), ii.tolist()))
 
+    @staticmethod
+    def _reach_island_candidates(SL: np.ndarray, depth: float = REACH_SLACK) -> list[tuple[int, int, int]]:
+        """(curve, node i, node j) where the slack is negative at i but rises towards j, whose
+        branch has no IK solution: near a reach edge the joints move like the square root of the
+        distance to it, so the slack may cross 0 in the cell before the edge."""
+        out = []
+        K, n = SL.shape
+        fin = np.isfinite(SL)
+        for k in range(K):
+            row, f = SL[k], fin[k]
+            for i in np.nonzero(f & (SL[k] < 0) & (SL[k] >= -depth))[0].tolist():
+                for j, o in ((i + 1, i - 1), (i - 1, i + 1)):
+                    if 0 <= j < n and not f[j] and (not (0 <= o < n) or not f[o] or row[i] > row[o]):
+                        out.append((k, i, j))
+        return out
+
+    def _reach_island(self, key: tuple, s: np.ndarray, sl: np.ndarray, i: int, j: int) -> tuple[list, int]:
+        """The piece of curve ``key`` between node ``i`` (slack < 0) and its branch's reach edge
+        towards node ``j``, if the slack is >= 0 at that edge: ``[limit edge, reach edge]``."""
+        o = i - (j - i)
+        deep = float(s[o]) if 0 <= o < s.size and np.isfinite(sl[o]) else None
+        e, spent = self._reach_root(key, float(s[i]), float(s[j]), EDGE_XTOL, deep)
+        if e is None:
+            return [], spent
+        rec = self.arrival_on(e, key)
+        q_e = self.raw_on(e, key[0])
+        spent += 2
+        if not rec.reachable or q_e is None:
+            return [], spent
+        x, n = self._limit_root(key, e, float(s[i]), self._held(q_e, rec.q.tolist()), EDGE_XTOL, q_e)
+        spent += n
+        if x is None:
+            return [], spent
+        lo_x, hi_x = (x, e) if j > i else (e, x)
+        a = min(i, j)
+        return [Piece(key, a, a, a, a + 1, lo_x, hi_x, 0.5 * (lo_x + hi_x))], spent
+
     def _islands(self, key: tuple, s: np.ndarray, sl: np.ndarray, nodes=None) -> tuple[list, int]:
         """Pieces of curve ``key`` lying wholly between two nodes where a joint grazes its band
         (slack < 0 at every node, with a local maximum close enough to 0 that it may peak above
@@ -809,15 +873,17 @@ class ArrivalModel:
             return out, spent
         for i in (np.nonzero(neg)[0].tolist() if nodes is None else nodes):
             nb = [j for j in (i - 1, i + 1) if 0 <= j < n and np.isfinite(sl[j])]
-            if not nb or any(sl[j] > sl[i] for j in nb):
-                continue
-            if sl[i] + 1.5 * max(abs(sl[i] - sl[j]) for j in nb) < 0:
-                continue
+            if nodes is None:
+                if not nb or any(sl[j] > sl[i] for j in nb):
+                    continue
+                if sl[i] + 1.5 * max(abs(sl[i] - sl[j]) for j in nb) < 0:
+                    continue
             a, b = float(s[max(i - 1, 0)]), float(s[min(i + 1, n - 1)])
-            # Slope bound of the slack [1/m] (twice the steepest change between the nodes here):
+            # Slope bound of the slack [1/m] (twice the steepest change between the nodes around):
             # stop once even that slope cannot lift the best value found above 0.
             h = float(s[1] - s[0]) if n > 1 else 1.0
-            slope = 2.0 * max(abs(sl[i] - sl[j]) for j in nb) / h
+            near = [sl[j] for j in range(max(i - 2, 0), min(i + 3, n)) if np.isfinite(sl[j])]
+            slope = 2.0 * max((abs(x - y) for x, y in zip(near, near[1:])), default=0.0) / h
 
             def f(x):
                 q = self.raw_on(x, label)
@@ -861,6 +927,72 @@ class ArrivalModel:
             first = i - 1 if m < s[i] else i
             out.append(Piece(key, max(first, 0), max(first, 0), max(first, 0), min(first + 1, n - 1),
                              lo_x if lo_x is not None else m, hi_x if hi_x is not None else m, m))
+        return out, spent
+
+    def _reach_cells(self, pieces: list, table: "ArrivalTable") -> tuple[list, int]:
+        """Pieces ending next to a node where their branch has no IK solution (a reach edge in
+        that cell), with a joint's target within REACH_SLACK of the end of its band there: near
+        the reach edge the joints move like the square root of the distance to it, so the target
+        may switch to other 2*pi multiples inside the cell (a limit-forced switch, or a forced
+        base direction passing the start angle), and the curve then has a sliver of another
+        piece before the edge. Such cells are resolved here: the piece's exact end, and the
+        sliver as a piece of its own. Returns the pieces and the evaluations spent."""
+        out, spent = [], 0
+        s = table.s
+        for pc in pieces:
+            if pc.island:
+                out.append(pc)
+                continue
+            raw = table.raws.get(pc.key)
+            T = table.targets[pc.key]
+            for side in ("left", "right"):
+                inside, outside = (pc.first, pc.left_out) if side == "left" else (pc.last, pc.right_out)
+                if outside is None or raw is None or np.all(np.isfinite(raw[outside])) or not np.all(np.isfinite(raw[inside])):
+                    continue
+                q_in, T_in = raw[inside].tolist(), T[inside].tolist()
+                held = self._held(q_in, T_in)
+                deep = inside + (1 if side == "left" else -1)
+                near = self.slack(q_in, pc.key[1], held) < REACH_SLACK
+                if not near and self._swivel_joint and pc.key[1] in ("ccw", "cw"):
+                    # The base's next representative towards the start angle may come into its
+                    # band (the forced direction's long turn becoming a short one): how far it is,
+                    # against twice the base's move over the neighbouring cell.
+                    up = (pc.key[1] == "ccw") == (self._sign > 0)
+                    gap = abs((T_in[0] - TWO_PI if up else T_in[0] + TWO_PI) - self._q0_l[0])
+                    move = abs(T[deep][0] - T_in[0]) if pc.first <= deep <= pc.last else 0.0
+                    near = gap < max(REACH_SLACK, 2.0 * move)
+                if not near:
+                    continue
+                x_deep = float(s[deep]) if pc.first <= deep <= pc.last else None
+                e, n = self._reach_root(pc.key, float(s[inside]), float(s[outside]), EDGE_XTOL, x_deep)
+                spent += n
+                if e is None:
+                    continue
+                q_e, rec_e = self.raw_on(e, pc.key[0]), self.arrival_on(e, pc.key)
+                spent += 2
+                if q_e is None:
+                    continue
+                if rec_e.reachable and float(np.max(np.abs(rec_e.q - np.array(T_in)))) < JUMP:
+                    pc = replace(pc, **{("lo_exact" if side == "left" else "hi_exact"): e})  # no switch: the reach edge
+                    continue
+                # A switch inside the cell: where the end node's multiples leave their band, or
+                # where the edge's multiples come into theirs.
+                x, n = self._limit_root(pc.key, float(s[inside]), e, held, EDGE_XTOL, q_in, q_e)
+                spent += n
+                if x is None and rec_e.reachable:
+                    x, n = self._limit_root(pc.key, float(s[inside]), e, self._held(q_e, rec_e.q.tolist()), EDGE_XTOL,
+                                            q_in, q_e, -1.0)
+                    spent += n
+                if x is None:
+                    continue
+                pc = replace(pc, **{("lo_exact" if side == "left" else "hi_exact"): x})
+                if rec_e.reachable:  # the sliver up to the reach edge, on the edge's multiples
+                    step = math.copysign(EDGE_XTOL, e - x)
+                    a, b = sorted((x + step, e))
+                    if b > a:
+                        node = min(inside, outside)
+                        out.append(Piece(pc.key, node, node, node, node + 1, a, b, 0.5 * (a + b)))
+            out.append(pc)
         return out, spent
 
     def _island_edge(self, key: tuple, m: float, out: float, held) -> tuple[float, int]:

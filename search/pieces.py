@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from typing import Callable, List, Optional, Sequence, Tuple
 
 from .result import CrossingResult
-from .tabulated import first_crossing_tabulated
+from .tabulated import dip_cells, first_crossing_tabulated
 
 __all__ = ["Piece", "PiecesResult", "earliest_on_pieces"]
 
@@ -102,12 +102,15 @@ def _outlook(p: Piece, c1: float, c2: float):
     lb0 = p.start_bound if p.start is None else p.start
     if start_cell:
         return (lb0, True, end_cell)
+    dips = dip_cells(xs[:first_ok] if first_ok is not None else xs, g[:first_ok] if first_ok is not None else g,
+                     v[:first_ok] if first_ok is not None else v)  # a dip narrower than the spacing may reach t_o
     if first_ok is not None:
-        return (xs[first_ok - 1], False, end_cell)
-    best = max(range(len(g)), key=lambda k: g[k])
-    change = max((abs(g[best] - g[k]) for k in (best - 1, best + 1) if 0 <= k < len(g)), default=math.inf)
-    if g[best] + 1.5 * change >= 0:  # a dip narrower than the table's spacing may reach t_o
-        return (xs[best - 1] if best > 0 else lb0, False, end_cell)
+        lb = xs[first_ok - 1]
+        if dips and dips[0][1] < first_ok - 1:
+            lb = xs[dips[0][0]] if dips[0][0] > 0 else lb0
+        return (lb, False, end_cell)
+    if dips:
+        return (xs[dips[0][0]] if dips[0][0] > 0 else lb0, False, end_cell)
     if end_cell:
         return (xs[-1], False, True)
     return None

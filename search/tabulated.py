@@ -17,7 +17,7 @@ neighbouring node < 0).
 from __future__ import annotations
 
 import math
-from typing import Callable, Optional, Sequence
+from typing import Callable, List, Optional, Sequence, Tuple
 
 from intercept.exceptions import InvalidInput, UnknownName
 
@@ -25,7 +25,51 @@ from .bisection import Evaluator, check_common, run_bracket_search
 from .bracket import _INVPHI, _REFINE, _XTOL, METHODS
 from .result import CrossingResult, SearchStatus
 
-__all__ = ["first_crossing_tabulated"]
+__all__ = ["first_crossing_tabulated", "dip_cells"]
+
+
+def dip_cells(xs: Sequence[float], g: Sequence[float], t: Optional[Sequence[float]] = None) -> List[Tuple[int, int]]:
+    """Index ranges ``(i, j)`` of ``xs`` between which ``g = t_o - t_r`` (all < 0 at the nodes)
+    may peak above 0 between nodes, earliest first. Signs of such a dip:
+
+    * around the largest g, when it is within 1.5 times its change to a neighbour of 0;
+    * the same around the node of smallest ``t`` (t_r's valley) if ``t`` is given;
+    * a cell where the secants of the cells on either side (g rising into it, falling out of
+      it) meet above 0 inside it: a kink of t_r between two nodes (the slowest joint changing,
+      or a joint's travel passing through 0) that the nodes straddle.
+    """
+    n = len(xs)
+    out: List[Tuple[int, int]] = []
+    fin = [k for k in range(n) if math.isfinite(g[k])]
+    if not fin:
+        return out
+    centres = [max(fin, key=lambda k: g[k])]
+    if t is not None:
+        centres.append(min(fin, key=lambda k: t[k]))
+    for best in centres:
+        nb = [abs(g[best] - g[k]) for k in (best - 1, best + 1) if 0 <= k < n and math.isfinite(g[k])]
+        if g[best] + 1.5 * (max(nb) if nb else math.inf) >= 0.0:
+            out.append((max(best - 1, 0), min(best + 1, n - 1)))
+    def ok(*ks):
+        return all(0 <= k < n and math.isfinite(g[k]) for k in ks)
+
+    for i in range(n - 1):  # the cell (i, i + 1)
+        if not ok(i, i + 1):
+            continue
+        h = xs[i + 1] - xs[i]
+        sl = (g[i] - g[i - 1]) / (xs[i] - xs[i - 1]) if ok(i - 1) else None  # secant rising into the cell
+        sr = (g[i + 2] - g[i + 1]) / (xs[i + 2] - xs[i + 1]) if ok(i + 2) else None  # falling out of it
+        if sl is not None and sr is not None and sl > 0.0 > sr:
+            x = (g[i + 1] - g[i] + sl * xs[i] - sr * xs[i + 1]) / (sl - sr)
+            if xs[i] < x < xs[i + 1] and g[i] + sl * (x - xs[i]) >= 0.0:
+                out.append((i, i + 1))
+        elif sl is not None and sr is None and sl > 0.0:  # the last cell: only the left secant
+            if g[i] + sl * h >= 0.0 > g[i + 1]:
+                out.append((i, i + 1))
+        elif sr is not None and sl is None and sr < 0.0:  # the first cell: only the right secant
+            if g[i + 1] - sr * h >= 0.0 > g[i]:
+                out.append((i, i + 1))
+    return sorted(set(out))
 
 
 def _max_g(ev: Evaluator, a: float, b: float, xtol: float):
@@ -109,27 +153,34 @@ def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float
                 first = len(xs) - 1
     if first is not None:
         prev = max(i for i in known if i < first)
+        # t_r quasi-convex and g convex right of t_r's valley: an admissible dip before the
+        # first admissible node can only lie at the valley; look there first.
+        pre = [i for i in known if i <= prev]
+        if len(pre) >= 3:
+            gp = [ev.g(xs[i]) for i in pre]
+            for lo_k, hi_k in dip_cells([xs[i] for i in pre], gp, [ev.t_r(xs[i]) for i in pre]):
+                if pre[hi_k] >= prev:
+                    continue  # next to the bracket: its search finds the first crossing anyway
+                bracket, m = _max_g(ev, xs[pre[lo_k]], xs[pre[hi_k]], valley_xtol)
+                if bracket is not None:
+                    n_bracket = len(ev.calls)
+                    search = run_bracket_search(ev, bracket[0], bracket[1], tolf, n, _XTOL, method, _REFINE[method])
+                    return result("crossing", search.root, search.status, bracket, n_bracket, search, split=m)
         bracket = (xs[prev], xs[first])
         n_bracket = len(ev.calls)
         search = run_bracket_search(ev, bracket[0], bracket[1], tolf, n, _XTOL, method, _REFINE[method])
         return result("crossing", search.root, search.status, bracket, n_bracket, search)
-    # No admissible node: look for a dip narrower than the grid around the best node.
-    gs = [(ev.g(xs[i]), i) for i in known]
-    g_best, i_best = max(gs)
-    pos = [i for _, i in gs].index(i_best)
-    neighbours = [gs[j][0] for j in (pos - 1, pos + 1) if 0 <= j < len(gs) and math.isfinite(gs[j][0])]
-    change = max((abs(g_best - g) for g in neighbours), default=math.inf)
+    # No admissible node: look for a dip narrower than the grid (see dip_cells).
+    gk = [ev.g(xs[i]) for i in known]
     n_bracket = len(ev.calls)
-    if not math.isfinite(g_best) or g_best + 1.5 * change < 0.0:
-        return result("none", None, SearchStatus.NO_SIGN_CHANGE, None, n_bracket)
-    i_lo = known[max(pos - 1, 0)]
-    i_hi = known[min(pos + 1, len(known) - 1)]
-    a, b = xs[i_lo], xs[i_hi]
-    if ev.g(a) >= 0.0:
-        return result("waiting" if i_lo == 0 else "crossing", a, SearchStatus.CONVERGED, None, len(ev.calls))
-    bracket, m = _max_g(ev, a, b, valley_xtol)
-    n_bracket = len(ev.calls)
-    if bracket is None:
-        return result("none", None, SearchStatus.NO_SIGN_CHANGE, None, n_bracket, split=m)
-    search = run_bracket_search(ev, bracket[0], bracket[1], tolf, n, _XTOL, method, _REFINE[method])
-    return result("crossing", search.root, search.status, bracket, n_bracket, search, split=m)
+    m = None
+    for lo_k, hi_k in dip_cells([xs[i] for i in known], gk, [ev.t_r(xs[i]) for i in known]):
+        a, b = xs[known[lo_k]], xs[known[hi_k]]
+        bracket, m = _max_g(ev, a, b, valley_xtol)
+        n_bracket = len(ev.calls)
+        if bracket is None:
+            continue
+        search = run_bracket_search(ev, bracket[0], bracket[1], tolf, n, _XTOL, method, _REFINE[method])
+        return result("crossing", search.root, search.status, bracket, n_bracket, search, split=m)
+    return result("none", None, SearchStatus.NO_SIGN_CHANGE, None, n_bracket, split=m)
+

@@ -23,9 +23,9 @@ GRID = 2001
 # includes the probes looking for sub-node islands); the searches are bracketed by it and count
 # every further point, exact piece edges included.
 EXPECTED_EVALUATIONS = {
-    "front-begin": (32, 3, 8),
+    "front-begin": (33, 3, 8),
     "front-center": (28, 2, 6),
-    "front-end": (32, 2, 8),
+    "front-end": (33, 2, 8),
     "rear-center": (28, 2, 5),
     "rear-center-cw": (28, 2, 5),
     "rear-center-ccw": (28, 2, 5),
