@@ -947,7 +947,13 @@ class ArrivalModel:
             T = table.targets[pc.key]
             for side in ("left", "right"):
                 inside, outside = (pc.first, pc.left_out) if side == "left" else (pc.last, pc.right_out)
-                if outside is None or raw is None or np.all(np.isfinite(raw[outside])) or not np.all(np.isfinite(raw[inside])):
+                if outside is None or raw is None or not np.all(np.isfinite(raw[inside])):
+                    continue
+                if np.all(np.isfinite(raw[outside])):
+                    if not np.all(np.isfinite(T[outside])):  # a limit edge: a sliver on other multiples?
+                        pc, found, n = self._limit_cell(pc, side, inside, outside, table)
+                        out.extend(found)
+                        spent += n
                     continue
                 q_in, T_in = raw[inside].tolist(), T[inside].tolist()
                 held = self._held(q_in, T_in)
@@ -994,6 +1000,36 @@ class ArrivalModel:
                         out.append(Piece(pc.key, node, node, node, node + 1, a, b, 0.5 * (a + b)))
             out.append(pc)
         return out, spent
+
+    def _limit_cell(self, pc: Piece, side: str, inside: int, outside: int, table: "ArrivalTable"):
+        """A piece ending at a joint-limit edge between nodes ``inside`` and ``outside``: if
+        other 2*pi multiples than the end node's are the best at ``outside`` (the slack with the
+        end node's multiples differs from the best slack there), the curve may switch to them
+        before it ends, leaving a sliver on them. Returns the piece (its exact end set if a
+        sliver was found), the sliver pieces and the evaluations spent."""
+        key = pc.key
+        raw, T, s = table.raws[key], table.targets[key], table.s
+        q_in, q_out = raw[inside].tolist(), raw[outside].tolist()
+        held = self._held(q_in, T[inside].tolist())
+        if abs(self.slack(q_out, key[1], held) - float(table.slack[key][outside])) < 1e-9:
+            return pc, [], 0  # the same multiples are the best outside: an ordinary limit edge
+        x_in, x_out = float(s[inside]), float(s[outside])
+        x, spent = self._limit_root(key, x_in, x_out, held, EDGE_XTOL, q_in, q_out)
+        if x is None:
+            return pc, [], spent
+        step = math.copysign(EDGE_XTOL, x_out - x_in)
+        beyond = x + step
+        rec, q_b = self.arrival_on(beyond, key), self.raw_on(beyond, key[0])
+        spent += 2
+        pc = replace(pc, **{("lo_exact" if side == "left" else "hi_exact"): x})
+        if not rec.reachable or q_b is None:
+            return pc, [], spent
+        e, n = self._limit_root(key, beyond, x_out, self._held(q_b, rec.q.tolist()), EDGE_XTOL, q_b, q_out)
+        spent += n
+        e = beyond if e is None else e
+        a, b = sorted((beyond, e))
+        node = min(inside, outside)
+        return pc, [Piece(key, node, node, node, node + 1, a, b, 0.5 * (a + b))], spent
 
     def _island_edge(self, key: tuple, m: float, out: float, held) -> tuple[float, int]:
         """An end of the island around ``m`` towards ``out``: regula falsi on the held slack,
