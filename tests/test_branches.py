@@ -317,3 +317,34 @@ def test_seeded_random_scenarios_match_a_dense_scan_over_every_branch(seed):
         found += sol.found
         _check_answer(sc, sol, step=5e-4 if sc.timing == "trapezoid" else 2e-3)
     assert found >= 1
+
+
+# ---------------------------------------------------------------- review cases
+REVIEW = Path(__file__).resolve().parent / "data" / "review"
+
+
+@pytest.mark.parametrize("path", sorted(REVIEW.glob("*.json")), ids=lambda p: p.stem)
+def test_review_cases_against_a_dense_scan(path):
+    """Scenarios a review found answered late or not at all (end cells where t_o - t_r rises,
+    islands cut at their probe, kinks and sub-grid windows, slivers on other 2*pi multiples
+    before a reach or limit edge, a dip at t_r's valley before a later crossing): the answer
+    is never later than the first admissible point of a 4000-point scan (beyond the scan's
+    spacing and tol), and no scan point is admissible when there is no answer."""
+    import json
+
+    sc = Scenario.from_dict(json.loads(path.read_text()))
+    sol = plan(sc)
+    lo = max(sc.conveyor.s_min, sc.object_position(sc.t_now))
+    xs = np.linspace(lo, sc.conveyor.s_max, 4000)
+    tr = sc.robot_arrival_times(xs)
+    to = np.array([sc.object_arrival_time(x) for x in xs])
+    ok = tr <= to
+    if not sol.found:
+        assert not ok.any(), f"admissible from {xs[np.argmax(ok)]} but {sol.message}"
+        return
+    first = float(xs[np.argmax(ok)]) if ok.any() else None
+    h = xs[1] - xs[0]
+    if first is not None:
+        assert sol.s <= first + h or sol.catch_time <= sc.object_arrival_time(first) + 1e-4
+    assert sol.robot_arrival <= sol.object_arrival + 1e-4
+    np.testing.assert_allclose(sc.robot.tool_position(sol.q), sc.conveyor.grasp_position(sol.s), atol=1e-9)
