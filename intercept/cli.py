@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -237,13 +238,27 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(_join_number_options(argv))
     if args.command is None:
-        parser.print_help()
+        print("intercept: error: no command given; use one of: solve, compare, plot, scenarios "
+              "(intercept --help)", file=sys.stderr)
         return 2
     try:
         return args.func(args)
     except InterceptError as exc:
         message = " ".join(str(exc).splitlines())  # exactly one line on stderr
         print(f"intercept: error: {message}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("intercept: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # the reader went away (e.g. `| head`): nothing more to say
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        return 141
+    except OSError as exc:  # a file that cannot be written or read (full disk, name too long)
+        where = f" {exc.filename!r}" if getattr(exc, "filename", None) else ""
+        print(f"intercept: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return 2
 
 

@@ -50,6 +50,9 @@ class UnknownName(InvalidInput, KeyError):
     def __str__(self) -> str:  # KeyError would repr() the message otherwise
         return self.args[0]
 
+    def __reduce__(self):  # picklable (multiprocessing): rebuilt from its fields
+        return (type(self), (self.kind, self.name, self.known))
+
 
 class ScenarioFileError(InvalidScenario):
     """A scenario file cannot be read, is not JSON, or misses or mistypes a key (named)."""
@@ -69,6 +72,9 @@ class ConfigurationOutOfLimits(InvalidScenario):
         super().__init__(
             f"joint {joint!r} = {value:.6g} rad is outside its limits [{lower:.6g}, {upper:.6g}] rad"
         )
+
+    def __reduce__(self):  # picklable (multiprocessing): rebuilt from its fields
+        return (type(self), (self.joint, self.value, self.lower, self.upper))
 
 
 class SolverNotFound(InterceptError):

@@ -152,3 +152,54 @@ def test_plot_writes_a_png(tmp_path):
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 20_000
     r = run("plot", "-o", str(tmp_path / "missing" / "fig.png"))
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "does not exist" in r.stderr
+
+
+def test_exceptions_survive_pickling():
+    """multiprocessing sends a worker's exception back pickled: every library exception must
+    come back equal in type and message (a failed unpickle hangs Pool.map)."""
+    import pickle
+
+    from intercept import exceptions as E
+
+    samples = [E.InterceptError("x"), E.InvalidInput("bad"), E.InvalidScenario("bad"), E.ScenarioFileError("bad"),
+               E.UnknownName("preset", "nope", ["a", "b"]), E.ConfigurationOutOfLimits("j1", 7.0, -6.0, 6.0),
+               E.SolverNotFound("s"), E.MissingDependency("m"), E.IKModelMismatch("arm", "6R", 1e-3, 1e-9)]
+    for exc in samples:
+        back = pickle.loads(pickle.dumps(exc))
+        assert type(back) is type(exc) and str(back) == str(exc)
+
+
+def test_no_command_is_one_line_and_exit_2():
+    r = run()
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "no command" in r.stderr
+
+
+def test_ctrl_c_is_exit_130_with_one_line(tmp_path):
+    """SIGINT while planning: no traceback, one line, exit 130 (the NLP's own swallowing of
+    Ctrl-C inside CasADi is a separate issue)."""
+    import signal
+    import time
+
+    script = tmp_path / "slow.py"
+    script.write_text(
+        "import sys, time\n"
+        "import intercept.cli as cli\n"
+        "def slow(args):\n"
+        "    print('ready', flush=True)\n"
+        "    time.sleep(30)\n"
+        "    return 0\n"
+        "cli._cmd_scenarios = slow\n"
+        "sys.exit(cli.main(['scenarios']))\n"
+    )
+    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "ready"
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 130 and err.strip() == "intercept: interrupted"
+
+
+def test_broken_pipe_is_quiet():
+    p = subprocess.Popen([sys.executable, "-m", "intercept.cli", "scenarios"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()  # the reader goes away before the output is written
+    _, err = p.communicate(timeout=60)
+    assert b"Traceback" not in err
