@@ -48,6 +48,8 @@ def search_window(scenario: Scenario) -> tuple[tuple[float, float] | None, str]:
     """The belt interval [m] worth searching, and a reason if it is empty: the tracking window
     cut to where the object has not yet passed at ``t_now``. (Where the arm reaches inside it is
     the arrival model's pieces.)"""
+    if not isinstance(scenario, Scenario):
+        raise InvalidInput(f"search_window() needs a Scenario, got {type(scenario).__name__}")
     conv = scenario.conveyor
     lo, hi = conv.s_min, conv.s_max
     s_obj = scenario.object_position(scenario.t_now)

@@ -9,7 +9,7 @@ import numpy as np
 
 from intercept.exceptions import InvalidInput
 
-__all__ = ["show_value", "float_vector", "path_arg"]
+__all__ = ["show_value", "float_vector", "path_arg", "regular_file"]
 
 
 def show_value(v) -> str:
@@ -44,4 +44,26 @@ def path_arg(path, what: str) -> Path:
         raise InvalidInput(f"{what} path must be a str or os.PathLike, got {type(path).__name__}: {show_value(path)}")
     if text == "":
         raise InvalidInput(f"empty {what} path")
+    if "\0" in text:
+        raise InvalidInput(f"{what} path {show_value(text)} contains a NUL character")
     return Path(text)
+
+
+def regular_file(path: Path, what: str, max_bytes: int, error=InvalidInput) -> None:
+    """Refuse anything but an existing regular file of at most ``max_bytes`` (a directory, a
+    FIFO or device that would block or never end, a file too large to be a ``what``)."""
+    import stat
+
+    where = str(path)
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise error(f"cannot read {what} file {where!r}: it does not exist") from None
+    except OSError as exc:
+        raise error(f"cannot read {what} file {where!r}: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise error(f"{what} path {where!r} is a directory, not a {what} file")
+    if not stat.S_ISREG(st.st_mode):
+        raise error(f"{what} path {where!r} is not a regular file (a pipe or device is not read)")
+    if st.st_size > max_bytes:
+        raise error(f"{what} file {where!r} has {st.st_size} bytes, more than the {max_bytes} a {what} file may have")

@@ -125,7 +125,10 @@ class Conveyor:
         c, s = math.cos(yaw), math.sin(yaw)
         x_axis = c * direction + s * np.cross(np.array([0.0, 0.0, 1.0]), direction)
         y_axis = np.cross(down, x_axis)
-        object.__setattr__(self, "_rotation", np.column_stack([x_axis, y_axis, down]))
+        rotation = np.column_stack([x_axis, y_axis, down])
+        for arr in (origin, direction, rotation):
+            arr.setflags(write=False)  # frozen: a cached answer can never go stale
+        object.__setattr__(self, "_rotation", rotation)
 
     def point(self, s: float) -> np.ndarray:
         """Belt point at coordinate ``s`` [m], in [m] in the base frame."""

@@ -26,7 +26,10 @@ from intercept.exceptions import (
     UnknownName,
 )
 
-from ._checks import float_vector, path_arg, show_value
+from ._checks import float_vector, path_arg, regular_file, show_value
+
+#: Largest URDF file read [bytes] (a robot description is a few hundred kB at most).
+MAX_URDF_BYTES = 50_000_000
 
 __all__ = ["Robot", "ROBOTS_DIR", "shipped_robots"]
 
@@ -38,6 +41,15 @@ def shipped_robots() -> tuple[str, ...]:
     return tuple(sorted(p.stem for p in ROBOTS_DIR.glob("*.json")))
 
 
+#: Physically meaningful ranges of the joint limits (rad or m per s, s^2, s^3): outside them a
+#: timing law has no usable answer (Ruckig fails on 1e-6 rad/s, overflows on 1e308 rad/s^3).
+LIMIT_RANGES = {
+    "velocity limits": (1e-3, 1e3),
+    "acceleration limits": (1e-3, 1e6),
+    "jerk limits": (1e-1, 1e9),
+}
+
+
 def _limit_vector(values, n: int, what: str, *, allow_inf: bool = False) -> np.ndarray:
     if isinstance(values, (bool, np.bool_)):
         raise InvalidInput(f"{what} must be a number or a list of {n} numbers, got {values!r}")
@@ -46,9 +58,13 @@ def _limit_vector(values, n: int, what: str, *, allow_inf: bool = False) -> np.n
         arr = np.full(n, float(arr[0]))
     if arr.size != n:
         raise InvalidInput(f"{what} must have {n} entries (one per joint), got {arr.size}")
+    lo, hi = LIMIT_RANGES.get(what, (0.0, math.inf))
     for i, v in enumerate(arr):
         if np.isnan(v) or v <= 0 or (np.isinf(v) and not allow_inf):
             raise InvalidInput(f"{what}[{i}] = {float(v)!r} must be a positive finite number")
+        if np.isfinite(v) and not lo <= v <= hi:
+            raise InvalidInput(f"{what}[{i}] = {float(v)!r} is outside the accepted range [{lo:g}, {hi:g}] (per s^k, k = 1, 2, 3)")
+    arr.setflags(write=False)
     return arr
 
 
@@ -200,6 +216,8 @@ class Robot:
                     f"joint {self.joint_names[i]!r} has position limits [{self.q_lower[i]}, {self.q_upper[i]}]: "
                     "need finite lower < upper (set them in the URDF <limit> tag)"
                 )
+        self.q_lower.setflags(write=False)
+        self.q_upper.setflags(write=False)
         self.v_max = _limit_vector(model.velocityLimit if v_max is None else v_max, n, "velocity limits")
         self.a_max = _limit_vector(a_max, n, "acceleration limits")
         self.j_max = None if j_max is None else _limit_vector(j_max, n, "jerk limits", allow_inf=True)
@@ -228,10 +246,7 @@ class Robot:
             UnknownName: ``tool_frame`` is not a frame of the model.
         """
         path = path_arg(path, "URDF")
-        if path.is_dir():
-            raise InvalidInput(f"URDF path {str(path)!r} is a directory, not a URDF file")
-        if not path.is_file():
-            raise InvalidInput(f"URDF file {str(path)!r} does not exist")
+        regular_file(path, "URDF", MAX_URDF_BYTES, InvalidInput)
         model = _build_model_quietly(path)
         return cls(model, tool_frame, a_max=a_max, v_max=v_max, j_max=j_max, name=name or path.stem, home=home,
                    mimic=_mimic_joints(path))
@@ -239,9 +254,9 @@ class Robot:
     @classmethod
     def preset(cls, name: str) -> "Robot":
         """A shipped robot by name (see :func:`shipped_robots`)."""
+        if not isinstance(name, str) or name not in shipped_robots():
+            raise UnknownName("robot", name if isinstance(name, str) else show_value(name), shipped_robots())
         desc_path = ROBOTS_DIR / f"{name}.json"
-        if not isinstance(name, str) or not desc_path.is_file():
-            raise UnknownName("robot", str(name), shipped_robots())
         desc = json.loads(desc_path.read_text())
         return cls.from_urdf(
             ROBOTS_DIR / desc["urdf"],

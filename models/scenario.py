@@ -18,7 +18,7 @@ import math
 import threading
 
 from .arrival import BRANCH_RULES, SWIVEL_DIRECTIONS, ArrivalModel, RobotArrival
-from ._checks import float_vector, path_arg, show_value
+from ._checks import float_vector, path_arg, regular_file, show_value
 from .conveyor import T_LIMIT, ConveyedObject, Conveyor, bounded_real
 from .ik import AnalyticBranchIK, NumericBranchIK
 from .robot import Robot, shipped_robots
@@ -27,6 +27,9 @@ from .timing import TIMING_LAWS, make_timing
 __all__ = ["Scenario", "SCENARIOS_DIR", "preset_names"]
 
 SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
+
+#: Largest scenario file read [bytes].
+MAX_SCENARIO_BYTES = 1_000_000
 
 
 def preset_names() -> tuple[str, ...]:
@@ -50,7 +53,7 @@ def _check_keys(d: dict, allowed: tuple, where: str) -> None:
     for k in d:
         if k not in allowed:
             place = f"in {where}" if where else "at the top level"
-            raise ScenarioFileError(f"unknown key {k!r} {place} of the scenario; allowed: {', '.join(allowed)}")
+            raise ScenarioFileError(f"unknown key {show_value(k)} {place} of the scenario; allowed: {', '.join(allowed)}")
 
 
 def _is_number(v: Any) -> bool:
@@ -323,7 +326,7 @@ class Scenario:
 
     def object_arrival_time(self, s: float) -> float:
         """t_o(s): time [s] at which the object reaches belt coordinate ``s`` [m]."""
-        return self.obj.arrival_time(s, self.conveyor.speed)
+        return self.obj.arrival_time(_belt_coordinate(s), self.conveyor.speed)
 
     @property
     def object_line(self) -> tuple[float, float]:
@@ -354,8 +357,7 @@ class Scenario:
         """
         path = path_arg(path, "scenario")
         where = str(path)
-        if path.is_dir():
-            raise ScenarioFileError(f"scenario file {where!r} is a directory, not a JSON file")
+        regular_file(path, "scenario", MAX_SCENARIO_BYTES, ScenarioFileError)
         try:
             raw = path.read_bytes()
         except OSError as exc:
@@ -392,6 +394,10 @@ class Scenario:
         """
         if not isinstance(data, dict):
             raise ScenarioFileError(f"a scenario must be a JSON object, got {type(data).__name__}")
+        if base_dir is not None:
+            base_dir = path_arg(base_dir, "base_dir")
+        if not isinstance(default_name, str):
+            raise InvalidInput(f"default_name must be a str, got {type(default_name).__name__}: {show_value(default_name)}")
         _check_keys(data, TOP_KEYS, "")
         robot_spec = _get(data, "robot", "", (str, dict))
         if isinstance(robot_spec, str):

@@ -121,9 +121,11 @@ def _as_float_or_array(x: np.ndarray) -> "np.ndarray | float":
 def _trapezoid_time(distance: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
     """Unchecked :func:`trapezoid_time` on float arrays (the hot-loop version)."""
     d = np.abs(distance)
-    triangular = d < v * v / a
-    # np.where evaluates both branches; both are finite for finite, positive limits.
-    return np.where(triangular, 2.0 * np.sqrt(d / a), d / v + v / a)
+    # np.where evaluates both branches; v / a may overflow for a tiny a, when the profile is
+    # triangular anyway (and sqrt(d) / sqrt(a) does not overflow where sqrt(d / a) would).
+    with np.errstate(over="ignore"):
+        triangular = d < v * v / a
+        return np.where(triangular, 2.0 * np.sqrt(d) / np.sqrt(a), d / v + v / a)
 
 
 def trapezoid_time(distance: Any, v_max: Any, a_max: Any) -> "np.ndarray | float":
