@@ -197,6 +197,8 @@ class Robot:
             )
         self.model = model
         self._local = threading.local()  # one pinocchio.Data per thread (plans may run in threads)
+        self.urdf_path: Path | None = None  # set by from_urdf (to_spec writes it)
+        self.preset_name: str | None = None  # set by preset
         self.name = name or model.name
         self.tool_frame = tool_frame
         self.tool_frame_id = model.getFrameId(tool_frame)
@@ -235,7 +237,8 @@ class Robot:
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_urdf(cls, path: str | Path, tool_frame: str, *, a_max, v_max=None, j_max=None, name=None, home=None) -> "Robot":
+    def from_urdf(cls, path: str | Path, tool_frame: str, *, a_max, v_max=None, j_max=None, name=None, home=None,
+                  q_lower=None, q_upper=None) -> "Robot":
         """Load a robot from a URDF file (only its kinematic tree and limits are used).
 
         Raises:
@@ -248,8 +251,10 @@ class Robot:
         path = path_arg(path, "URDF")
         regular_file(path, "URDF", MAX_URDF_BYTES, InvalidInput)
         model = _build_model_quietly(path)
-        return cls(model, tool_frame, a_max=a_max, v_max=v_max, j_max=j_max, name=name or path.stem, home=home,
-                   mimic=_mimic_joints(path))
+        robot = cls(model, tool_frame, a_max=a_max, v_max=v_max, j_max=j_max, name=name or path.stem, home=home,
+                    mimic=_mimic_joints(path), q_lower=q_lower, q_upper=q_upper)
+        robot.urdf_path = path.resolve()
+        return robot
 
     @classmethod
     def preset(cls, name: str) -> "Robot":
@@ -258,7 +263,7 @@ class Robot:
             raise UnknownName("robot", name if isinstance(name, str) else show_value(name), shipped_robots())
         desc_path = ROBOTS_DIR / f"{name}.json"
         desc = json.loads(desc_path.read_text())
-        return cls.from_urdf(
+        robot = cls.from_urdf(
             ROBOTS_DIR / desc["urdf"],
             desc["tool_frame"],
             a_max=desc["acceleration_limits"],
@@ -266,6 +271,41 @@ class Robot:
             name=desc["name"],
             home=desc.get("home"),
         )
+        robot.preset_name = name
+        return robot
+
+    def to_spec(self):
+        """The robot as a scenario file's ``"robot"`` value: the shipped robot's name, or the URDF
+        (absolute path), tool frame and every limit, so that loading it gives this robot again.
+
+        Raises:
+            InvalidInput: the robot was built from a ``pinocchio.Model`` rather than a URDF file,
+                or has an infinite jerk limit on some joints only (JSON has no infinity).
+        """
+        if self.preset_name is not None:
+            return self.preset_name
+        if self.urdf_path is None:
+            raise InvalidInput(
+                f"robot {self.name!r} was built from a pinocchio.Model, not from a URDF file: it cannot be "
+                "written to a scenario file (load it with Robot.from_urdf)"
+            )
+        spec = {
+            "name": self.name,
+            "urdf": str(self.urdf_path),
+            "tool_frame": self.tool_frame,
+            "acceleration_limits": self.a_max.tolist(),
+            "velocity_limits": self.v_max.tolist(),
+        }
+        if self.j_max is not None:
+            if not np.all(np.isfinite(self.j_max)):
+                if np.any(np.isfinite(self.j_max)):
+                    raise InvalidInput(f"robot {self.name!r} has infinite jerk limits on some joints only: not writable as JSON")
+            else:
+                spec["jerk_limits"] = self.j_max.tolist()
+        urdf_lo, urdf_hi = self.model.lowerPositionLimit, self.model.upperPositionLimit
+        if not (np.array_equal(self.q_lower, urdf_lo) and np.array_equal(self.q_upper, urdf_hi)):
+            spec["position_limits"] = [self.q_lower.tolist(), self.q_upper.tolist()]
+        return spec
 
     # ------------------------------------------------------------------ properties
     @property

@@ -41,7 +41,7 @@ def preset_names() -> tuple[str, ...]:
 TOP_KEYS = ("name", "description", "robot", "q0", "t_now", "conveyor", "object", "swivel", "branch", "timing", "start_velocity")
 CONVEYOR_KEYS = ("origin", "direction", "speed", "window", "grasp_height", "grasp_yaw")
 OBJECT_KEYS = ("s_detect", "t_detect")
-ROBOT_KEYS = ("urdf", "tool_frame", "acceleration_limits", "velocity_limits", "jerk_limits", "name")
+ROBOT_KEYS = ("urdf", "tool_frame", "acceleration_limits", "velocity_limits", "jerk_limits", "position_limits", "name")
 
 
 def _key(where: str, key: str) -> str:
@@ -412,6 +412,13 @@ class Scenario:
             urdf = Path(urdf_text)
             if not urdf.is_absolute() and base_dir is not None:
                 urdf = Path(base_dir) / urdf
+            q_lo = q_hi = None
+            if "position_limits" in robot_spec:
+                pl = robot_spec["position_limits"]
+                if not (isinstance(pl, list) and len(pl) == 2):
+                    raise ScenarioFileError(f"key robot.position_limits must be [[lower per joint], [upper per joint]] in rad, got {show_value(pl)}")
+                q_lo = _get_vector({"lower": pl[0]}, "lower", "robot.position_limits")
+                q_hi = _get_vector({"upper": pl[1]}, "upper", "robot.position_limits")
             robot = Robot.from_urdf(
                 urdf,
                 _get(robot_spec, "tool_frame", "robot", str),
@@ -419,6 +426,8 @@ class Scenario:
                 v_max=_get_limits(robot_spec, "velocity_limits", "robot", None),
                 j_max=_get_limits(robot_spec, "jerk_limits", "robot", None),
                 name=_get(robot_spec, "name", "robot", str, None),
+                q_lower=q_lo,
+                q_upper=q_hi,
             )
         conv = _get(data, "conveyor", "", dict)
         _check_keys(conv, CONVEYOR_KEYS, "conveyor")
@@ -454,11 +463,16 @@ class Scenario:
         )
 
     def to_dict(self) -> dict:
-        """The scenario as a JSON-ready dict (robot by name)."""
+        """The scenario as a JSON-ready dict: ``Scenario.from_dict(s.to_dict())`` is the same
+        scenario (a shipped robot by name, any other by its URDF and limits).
+
+        Raises:
+            InvalidInput: the robot cannot be written (see :meth:`Robot.to_spec`).
+        """
         d = {
             "name": self.name,
             "description": self.description,
-            "robot": self.robot.name,
+            "robot": self.robot.to_spec(),
             "q0": self.q0.tolist(),
             "t_now": self.t_now,
             "conveyor": self.conveyor.to_dict(),
