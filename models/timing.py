@@ -17,8 +17,10 @@ The closed-form building blocks :func:`trapezoid_time` and its inverse :func:`tr
 
 from __future__ import annotations
 
+import atexit
 import math
 import threading
+import weakref
 from abc import ABC, abstractmethod
 from typing import Any
 
@@ -408,6 +410,17 @@ class TrapezoidTiming(TimingLaw):
         return worst
 
 
+_LIVE_RUCKIG: "weakref.WeakSet[RuckigTiming]" = weakref.WeakSet()
+
+
+@atexit.register
+def _release_ruckig() -> None:
+    """Drop the Ruckig buffers of the laws still alive at exit (before nanobind's leak check,
+    which otherwise reports them as leaked instances)."""
+    for law in list(_LIVE_RUCKIG):
+        law._otg = law._inp = law._traj = None
+
+
 class RuckigTiming(TimingLaw):
     """Time-optimal, synchronised Ruckig motion from ``(q_from, v_from, 0)`` to ``(q_to, 0, 0)``.
 
@@ -446,6 +459,7 @@ class RuckigTiming(TimingLaw):
         inp.target_velocity = self._zeros
         inp.target_acceleration = self._zeros
         self._lock = threading.Lock()
+        _LIVE_RUCKIG.add(self)
 
     def _calculate(self, q_from: Any, q_to: Any, v_from: Any, trajectory: Any, read=None) -> Any:
         """Ruckig's trajectory into ``trajectory``; ``read(trajectory)`` (if given) is taken
@@ -458,29 +472,32 @@ class RuckigTiming(TimingLaw):
             return out if read is None else read(out)
 
     def _calculate_locked(self, q0: np.ndarray, q1: np.ndarray, v0: list, trajectory: Any) -> Any:
+        error = self._run(q0, q1, v0, trajectory)
+        if error is not None:
+            # Raised here, where no local holds a Ruckig object: a kept traceback (pytest's,
+            # a caller's) must not keep Ruckig's buffers alive after exit.
+            raise error[0] from error[1]
+        return trajectory
+
+    def _run(self, q0: np.ndarray, q1: np.ndarray, v0: list, trajectory: Any):
+        """Ruckig's calculation into ``trajectory``; None, or ``(InterceptError, cause)``."""
         inp = self._inp
         inp.current_position = q0.tolist()
         inp.current_velocity = v0
         inp.target_position = q1.tolist()
+        where = f"q_from={q0.tolist()}, q_to={q1.tolist()}, v_from={v0}"
         try:
             result = self._otg.calculate(inp, trajectory)
         except ValueError as exc:  # the bindings cannot name some error codes (e.g. -101)
-            raise InterceptError(
-                f"ruckig failed ({exc}) for q_from={q0.tolist()}, q_to={q1.tolist()}, v_from={v0}: "
-                "check the velocity, acceleration and jerk limits"
-            ) from exc
+            exc.__traceback__ = None
+            return InterceptError(f"ruckig failed ({exc}) for {where}: check the velocity, acceleration and jerk limits"), exc
         except self._ruckig.RuckigError as exc:
+            exc.__traceback__ = None
             said = " ".join(str(exc).split())  # ruckig's message spans lines; keep one
-            raise InterceptError(
-                f"ruckig failed ({said[:200]}{'...' if len(said) > 200 else ''}) for "
-                f"q_from={q0.tolist()}, q_to={q1.tolist()}, v_from={v0}"
-            ) from exc
+            return InterceptError(f"ruckig failed ({said[:200]}{'...' if len(said) > 200 else ''}) for {where}"), exc
         if result not in (self._ruckig.Result.Working, self._ruckig.Result.Finished):
-            raise InterceptError(
-                f"ruckig returned {result} for q_from={q0.tolist()}, q_to={q1.tolist()}, "
-                f"v_from={v0}"
-            )
-        return trajectory
+            return InterceptError(f"ruckig returned {result} for {where}"), None
+        return None
 
     def trajectory(self, q_from: Any, q_to: Any, v_from: Any = None) -> Any:
         """The synchronised time-optimal trajectory itself, as a fresh ``ruckig.Trajectory``.

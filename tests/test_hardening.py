@@ -181,6 +181,21 @@ def test_frozen_arrays_and_the_trapezoid_of_a_tiny_acceleration():
     assert trapezoid_time(1.0, 1.0, 1e-310) == pytest.approx(2e155)
 
 
+# 3b. a full disk (or any OSError) in the CLI is one line, exit 2
+def test_an_oserror_in_the_cli_is_one_line(monkeypatch, capsys):
+    import errno
+
+    import intercept.cli as cli_mod
+
+    def full(args):
+        raise OSError(errno.ENOSPC, "No space left on device", "/tmp/out.png")
+
+    monkeypatch.setattr(cli_mod, "_cmd_scenarios", full)
+    assert cli_mod.main(["scenarios"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "No space left on device" in err[0] and "/tmp/out.png" in err[0]
+
+
 # 11. long unknown keys, symlinked scenario files
 def test_a_huge_unknown_key_is_not_echoed_whole():
     d = Scenario.preset("front-center").to_dict()
@@ -244,7 +259,11 @@ def _check_solution(sc: Scenario, sol) -> None:
     np.testing.assert_allclose(sc.robot.tool_position(sol.q), c.grasp_position(sol.s), atol=1e-6 * max(1.0, abs(sol.s)))
 
 
-@settings(max_examples=2000, deadline=None, derandomize=True, database=None,
+# 2000 examples in the suite; a release check runs more: INTERCEPT_PROPERTY_EXAMPLES=50000 pytest -k property
+EXAMPLES = int(os.environ.get("INTERCEPT_PROPERTY_EXAMPLES", "2000"))
+
+
+@settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
           suppress_health_check=list(HealthCheck))
 @given(base=st.sampled_from(sorted(BASE)), changes=st.lists(st.tuples(st.sampled_from(FIELDS), NUMBERS), min_size=1, max_size=3),
        s=NUMBERS, method=st.sampled_from(["improved", "bisection"]))
