@@ -314,7 +314,6 @@ class AnalyticIK:
             return np.zeros((0, 6)), np.zeros(0, dtype=int), np.zeros(0, dtype=int)
         calc = self._solver.calculate_IK  # a loop beats calculate_IK_batched's thread start-up here
         sols = [calc(P[i]) for i in range(n)]
-        counts = [sol.num_solutions() if callable(getattr(sol, "num_solutions", None)) else len(sol.is_LS) for sol in sols]
         Q = np.concatenate([np.asarray(sol.Q, dtype=float).reshape(-1, 6) for sol in sols])
         ls = np.concatenate([np.asarray(sol.is_LS, dtype=bool).reshape(-1) for sol in sols])
         owner = np.repeat(np.arange(n), [len(sol.is_LS) for sol in sols])

@@ -18,7 +18,7 @@ import pytest
 
 from intercept import InvalidScenario, Mode, Scenario, Status, plan
 from intercept.exceptions import IKModelMismatch
-from intercept.models import ConveyedObject, Conveyor, Robot
+from intercept.models import Robot
 from intercept.models.analytic_ik import AnalyticIK, branch_name
 
 REPRO = Path(__file__).resolve().parent / "data" / "repro"

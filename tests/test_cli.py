@@ -178,7 +178,6 @@ def test_ctrl_c_is_exit_130_with_one_line(tmp_path):
     """SIGINT while planning: no traceback, one line, exit 130 (the NLP's own swallowing of
     Ctrl-C inside CasADi is a separate issue)."""
     import signal
-    import time
 
     script = tmp_path / "slow.py"
     script.write_text(
