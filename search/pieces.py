@@ -102,13 +102,14 @@ def _outlook(p: Piece, c1: float, c2: float):
     lb0 = p.start_bound if p.start is None else p.start
     if start_cell:
         return (lb0, True, end_cell)
-    dips = dip_cells(xs[:first_ok] if first_ok is not None else xs, g[:first_ok] if first_ok is not None else g,
-                     v[:first_ok] if first_ok is not None else v)  # a dip narrower than the spacing may reach t_o
     if first_ok is not None:
         lb = xs[first_ok - 1]
-        if dips and dips[0][1] < first_ok - 1:
-            lb = xs[dips[0][0]] if dips[0][0] > 0 else lb0
+        if first_ok >= 3:  # an admissible dip at t_r's valley before the first admissible node?
+            dips = dip_cells(xs[:first_ok], g[:first_ok], v[:first_ok])
+            if dips and dips[0][1] < first_ok - 1:
+                lb = xs[dips[0][0]] if dips[0][0] > 0 else lb0
         return (lb, False, end_cell)
+    dips = dip_cells(xs, g, v)  # a dip narrower than the table's spacing may reach t_o
     if dips:
         return (xs[dips[0][0]] if dips[0][0] > 0 else lb0, False, end_cell)
     if end_cell:

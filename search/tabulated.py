@@ -40,34 +40,35 @@ def dip_cells(xs: Sequence[float], g: Sequence[float], t: Optional[Sequence[floa
     """
     n = len(xs)
     out: List[Tuple[int, int]] = []
-    fin = [k for k in range(n) if math.isfinite(g[k])]
+    isfin = [math.isfinite(v) for v in g]
+    fin = [k for k in range(n) if isfin[k]]
     if not fin:
         return out
     centres = [max(fin, key=lambda k: g[k])]
     if t is not None:
         centres.append(min(fin, key=lambda k: t[k]))
     for best in centres:
-        nb = [abs(g[best] - g[k]) for k in (best - 1, best + 1) if 0 <= k < n and math.isfinite(g[k])]
+        nb = [abs(g[best] - g[k]) for k in (best - 1, best + 1) if 0 <= k < n and isfin[k]]
         if g[best] + 1.5 * (max(nb) if nb else math.inf) >= 0.0:
             out.append((max(best - 1, 0), min(best + 1, n - 1)))
-    def ok(*ks):
-        return all(0 <= k < n and math.isfinite(g[k]) for k in ks)
-
+    # Secant slopes of the cells (None where an end is not finite).
+    slope = [(g[k + 1] - g[k]) / (xs[k + 1] - xs[k]) if isfin[k] and isfin[k + 1] else None for k in range(n - 1)]
     for i in range(n - 1):  # the cell (i, i + 1)
-        if not ok(i, i + 1):
+        if slope[i] is None:
             continue
+        sl = slope[i - 1] if i >= 1 else None  # secant rising into the cell
+        sr = slope[i + 1] if i + 1 < n - 1 else None  # falling out of it
         h = xs[i + 1] - xs[i]
-        sl = (g[i] - g[i - 1]) / (xs[i] - xs[i - 1]) if ok(i - 1) else None  # secant rising into the cell
-        sr = (g[i + 2] - g[i + 1]) / (xs[i + 2] - xs[i + 1]) if ok(i + 2) else None  # falling out of it
-        if sl is not None and sr is not None and sl > 0.0 > sr:
-            x = (g[i + 1] - g[i] + sl * xs[i] - sr * xs[i + 1]) / (sl - sr)
-            if xs[i] < x < xs[i + 1] and g[i] + sl * (x - xs[i]) >= 0.0:
+        if sl is not None and sr is not None:
+            if sl > 0.0 > sr:
+                x = (g[i + 1] - g[i] + sl * xs[i] - sr * xs[i + 1]) / (sl - sr)
+                if xs[i] < x < xs[i + 1] and g[i] + sl * (x - xs[i]) >= 0.0:
+                    out.append((i, i + 1))
+        elif sl is not None:  # the last cell: only the left secant
+            if sl > 0.0 and g[i] + sl * h >= 0.0 > g[i + 1]:
                 out.append((i, i + 1))
-        elif sl is not None and sr is None and sl > 0.0:  # the last cell: only the left secant
-            if g[i] + sl * h >= 0.0 > g[i + 1]:
-                out.append((i, i + 1))
-        elif sr is not None and sl is None and sr < 0.0:  # the first cell: only the right secant
-            if g[i + 1] - sr * h >= 0.0 > g[i]:
+        elif sr is not None:  # the first cell: only the right secant
+            if sr < 0.0 and g[i + 1] - sr * h >= 0.0 > g[i]:
                 out.append((i, i + 1))
     return sorted(set(out))
 
