@@ -129,6 +129,16 @@ def test_a_worker_exception_reaches_the_pool_caller():
             r.get(timeout=120)
 
 
+def test_a_worker_exception_reaches_a_process_pool_executor():
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as ex:
+        fut = ex.submit(_plan_by_name, "no-such-preset")
+        with pytest.raises(UnknownName, match="no-such-preset"):
+            fut.result(timeout=120)
+
+
 # 9. to_dict / from_dict round trip
 def _round_trip_plans_identically(sc: Scenario, tmp_path=None):
     back = Scenario.from_dict(json.loads(json.dumps(sc.to_dict())))
