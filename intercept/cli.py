@@ -172,11 +172,16 @@ def build_parser() -> argparse.ArgumentParser:
     from .optim import FORMULATIONS, KNOWN_SOLVERS, WARM_STARTS
     from .planner import METHODS
 
+    from . import __version__
+
     p = _Parser(prog="intercept", description="Minimum-time interception of an object on a conveyor belt by a robot arm.")
+    p.add_argument("--version", action="version", version=f"intercept {__version__}")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
     s = sub.add_parser("solve", help="plan the earliest catch of a scenario")
     s.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"preset name or JSON file (default {DEFAULT_SCENARIO})")
-    s.add_argument("--method", default="improved", choices=METHODS)
+    s.add_argument("--method", default="improved", choices=METHODS,
+                   help="improved: paper Alg. 4.2 (default); bisection: Alg. 4.1; casadi: the NLP; auto: the search "
+                        "with the NLP as a fallback when it cannot stand behind its answer")
     s.add_argument("--timing", choices=("trapezoid", "ruckig"), default=None, help="override the scenario's timing law")
     s.add_argument("--swivel", choices=("any", "cw", "ccw"), default=None, help="override the base turning rule")
     s.add_argument("--tol", type=float, default=1e-4, help="tolerance on |t_o - t_r| in s (default 1e-4)")
@@ -190,7 +195,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_solve)
     pl = sub.add_parser("plot", help="draw t_r, t_o, the admissible region and the search (paper Fig. 3/5)")
     pl.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"preset name or JSON file (default {DEFAULT_SCENARIO})")
-    pl.add_argument("--method", default="improved", choices=("improved", "bisection"))
+    pl.add_argument("--method", default="improved", choices=("improved", "bisection"),
+                    help="the search whose evaluations are drawn: improved (Alg. 4.2) or bisection (Alg. 4.1)")
     pl.add_argument("--timing", choices=("trapezoid", "ruckig"), default=None, help="override the scenario's timing law")
     pl.add_argument("--tol", type=float, default=1e-4, help="tolerance on |t_o - t_r| in s (default 1e-4)")
     pl.add_argument("-o", "--output", required=True, metavar="FILE.png", help="image file to write (png, svg, pdf)")

@@ -202,3 +202,14 @@ def test_broken_pipe_is_quiet():
     p.stdout.close()  # the reader goes away before the output is written
     _, err = p.communicate(timeout=60)
     assert b"Traceback" not in err
+
+
+def test_python_dash_m_and_version():
+    from intercept import __version__
+
+    r = subprocess.run([sys.executable, "-m", "intercept", "--version"], capture_output=True, text=True, cwd="/tmp", timeout=60)
+    assert r.returncode == 0 and r.stdout.strip() == f"intercept {__version__}"
+    r = subprocess.run([sys.executable, "-m", "intercept", "scenarios"], capture_output=True, text=True, cwd="/tmp", timeout=60)
+    assert r.returncode == 0 and "front-center" in r.stdout
+    r = run("solve", "--help")
+    assert "Alg. 4.2" in r.stdout
