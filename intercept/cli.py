@@ -92,7 +92,8 @@ def _cmd_solve(args) -> int:
         print(f"  searched window [{sol.window[0]:.4f}, {sol.window[1]:.4f}] m")
     table = sol.details.get("table_evaluations")
     split = "" if not table else f" ({table} for the arrival table, shared by later objects)"
-    print(f"  evaluations     {sol.evaluations} of t_r{split}, {sol.iterations} iterations, {1e3 * sol.solve_time_s:.1f} ms")
+    its = f"{sol.iterations} iteration{'' if sol.iterations == 1 else 's'}"
+    print(f"  evaluations     {sol.evaluations} of t_r{split}, {its}, {1e3 * sol.solve_time_s:.1f} ms")
     return 0
 
 
