@@ -181,7 +181,7 @@ class AnalyticIK:
         if model.nq != 6 or model.nv != 6 or not analytic_ik_available():
             return None
         kinds, H, P = _joint_axes(model)
-        if any(k != "revolute" for k in kinds) or robot.has_mimic:
+        if any(k != "revolute" for k in kinds):
             return None
         data = model.createData()
         pin.framesForwardKinematics(model, data, pin.neutral(model))

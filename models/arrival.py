@@ -28,13 +28,12 @@ import numpy as np
 from intercept.exceptions import InvalidInput
 
 from .analytic_ik import branch_name
-from .arrival_table import ArrivalTable, Piece, TableMixin
+from .arrival_table import DIRECTIONS, ArrivalTable, Piece, TableMixin
 from .robot import Robot
 
 __all__ = ["SWIVEL_DIRECTIONS", "BRANCH_RULES", "RobotArrival", "ArrivalModel", "ArrivalTable", "Piece", "CurveKey"]
 
 SWIVEL_DIRECTIONS = ("any", "cw", "ccw")
-DIRECTIONS = ("ccw", "cw", "none")  # curve direction codes 0, 1, 2
 BRANCH_RULES = ("any", "start")
 TWO_PI = 2.0 * math.pi
 CACHE_SIZE = 4096  # arrival records kept per model (least recently used dropped)
@@ -160,7 +159,8 @@ class ArrivalModel(TableMixin):
             # +1: the base angle grows counter-clockwise seen from above.
             (b_ccw, ok_ccw), (b_cw, ok_cw) = ((up, ok_up), (down, ok_down)) if self._sign > 0 else ((down, ok_down), (up, ok_up))
             parts = []
-            for code, base, okd, name in ((0, b_ccw, ok_ccw, "ccw"), (1, b_cw, ok_cw, "cw")):
+            for code, base, okd in ((0, b_ccw, ok_ccw), (1, b_cw, ok_cw)):
+                name = DIRECTIONS[code]
                 if swivel in ("any", name):
                     sel = np.nonzero(okd)[0]
                     Td = T[sel]

@@ -17,11 +17,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from intercept.search.tabulated import dip_cells
+from intercept.search.tabulated import dip_cells, golden_until_nonnegative
 
-__all__ = ["ArrivalTable", "Piece", "TableMixin", "EDGE_XTOL", "JUMP", "GRID_STEP", "GRID_MAX", "REACH_SLACK"]
+__all__ = ["ArrivalTable", "Piece", "TableMixin", "DIRECTIONS", "EDGE_XTOL", "JUMP", "GRID_STEP", "GRID_MAX", "REACH_SLACK"]
 
 TWO_PI = 2.0 * math.pi
+DIRECTIONS = ("ccw", "cw", "none")  # curve direction codes 0, 1, 2 (curve code: label * 3 + direction)
 EDGE_XTOL = 1e-9  # [m]: exact piece edges are located to this
 JUMP = 0.5 * math.pi  # [rad or m]: a target change this large between table nodes breaks a curve
 GRID_STEP = 0.03  # [m]: table node spacing along the window
@@ -326,7 +327,7 @@ class TableMixin:
             T, Lc, dcode, dur, rows = self.candidates(Q, L)
             self._scatter(Lc * 3 + dcode, own[rows], dur, T, n, durations, targets, np.inf, fastest=True)
             allowed = np.nonzero(self._allowed_labels(L))[0]
-            for didx, direction in ((0, "ccw"), (1, "cw"), (2, "none")):
+            for didx, direction in enumerate(DIRECTIONS):
                 if direction not in self._directions():
                     continue
                 sl = self._slack_rows(Q[allowed], direction)
@@ -378,9 +379,8 @@ class TableMixin:
         R = np.full((len(codes), n, rows.shape[1]), np.nan)
         V[idx, owner[keep]] = value[keep]
         R[idx, owner[keep]] = rows[keep]
-        names = ("ccw", "cw", "none")
         for i, c in enumerate(codes.tolist()):
-            key = (c // 3, names[c % 3])
+            key = (c // 3, DIRECTIONS[c % 3])
             values[key] = V[i]
             vectors[key] = R[i]
 
@@ -482,34 +482,17 @@ class TableMixin:
             near = [sl[j] for j in range(max(i - 2, 0), min(i + 3, n)) if np.isfinite(sl[j])]
             slope = 2.0 * max((abs(x - y) for x, y in zip(near, near[1:])), default=0.0) / h
 
-            def f(x):
-                q = self.raw_on(x, label)
-                return (-math.inf, None) if q is None else (self.slack(q, direction), q)
+            raws: dict = {}
 
-            inv = (math.sqrt(5.0) - 1.0) / 2.0
-            c, d = b - inv * (b - a), a + inv * (b - a)
-            (fc, qc), (fd, qd) = f(c), f(d)
-            spent += 2
-            hit = None
-            while b - a > 1e-9 and max(fc, fd) + slope * (b - a) >= 0:
-                if fc >= 0:
-                    hit = (c, qc)
-                    break
-                if fd >= 0:
-                    hit = (d, qd)
-                    break
-                if fc > fd:
-                    b, d, fd, qd = d, c, fc, qc
-                    c = b - inv * (b - a)
-                    fc, qc = f(c)
-                else:
-                    a, c, fc, qc = c, d, fd, qd
-                    d = a + inv * (b - a)
-                    fd, qd = f(d)
-                spent += 1
-            if hit is None:
+            def f(x):
+                q = raws[x] = self.raw_on(x, label)
+                return -math.inf if q is None else self.slack(q, direction)
+
+            m, probes = golden_until_nonnegative(f, a, b, 1e-9, slope)
+            spent += len(probes)
+            if m is None:
                 continue
-            m, qm = hit
+            qm = raws[m]
             target = self.arrival_on(m, key)
             spent += 1
             if not target.reachable:

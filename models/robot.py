@@ -72,23 +72,16 @@ def _limit_vector(values, n: int, what: str, *, allow_inf: bool = False) -> np.n
 CONTINUOUS_RANGE = 1.0e4
 
 
-def _mimic_joints(path: Path) -> tuple[str, ...]:
-    """Names of the URDF joints carrying a <mimic> tag (empty if the file is not XML)."""
-    try:
-        root = ET.parse(path).getroot()
-    except (ET.ParseError, OSError, ValueError):
-        return ()
-    return tuple(j.get("name", "") for j in root.iter("joint") if j.find("mimic") is not None)
-
-
-def _continuous_as_revolute(path: Path) -> str | None:
-    """The URDF text with every "continuous" joint turned into a revolute joint of range
-    +-CONTINUOUS_RANGE rad (Pinocchio models continuous joints by (cos, sin), nq = 2); None if
-    there is none (or the file is not XML: Pinocchio's parser then says why)."""
+def _read_urdf_joints(path: Path) -> tuple[str | None, tuple[str, ...]]:
+    """One XML pass over the URDF: its text with every "continuous" joint turned into a revolute
+    joint of range +-CONTINUOUS_RANGE rad (Pinocchio models continuous joints by (cos, sin),
+    nq = 2), or None if there is none, and the names of the joints carrying a <mimic> tag.
+    ``(None, ())`` if the file is not XML (Pinocchio's parser then says why)."""
     try:
         tree = ET.parse(path)
     except (ET.ParseError, OSError, ValueError):
-        return None
+        return None, ()
+    mimic = tuple(j.get("name", "") for j in tree.getroot().iter("joint") if j.find("mimic") is not None)
     changed = False
     for joint in tree.getroot().iter("joint"):
         if joint.get("type") == "continuous":
@@ -99,10 +92,10 @@ def _continuous_as_revolute(path: Path) -> str | None:
             limit.set("lower", repr(-CONTINUOUS_RANGE))
             limit.set("upper", repr(CONTINUOUS_RANGE))
             changed = True
-    return ET.tostring(tree.getroot(), encoding="unicode") if changed else None
+    return (ET.tostring(tree.getroot(), encoding="unicode") if changed else None), mimic
 
 
-def _build_model_quietly(path: Path) -> pin.Model:
+def _build_model_quietly(path: Path, text: str | None = None) -> pin.Model:
     """``pinocchio.buildModelFromUrdf`` with the C-level stderr captured.
 
     urdfdom prints its parse errors straight to file descriptor 2; they are caught here and put
@@ -114,7 +107,7 @@ def _build_model_quietly(path: Path) -> pin.Model:
         try:
             os.dup2(capture.fileno(), 2)
             try:
-                text = _continuous_as_revolute(path)
+                # ``text``: the URDF with continuous joints made revolute (None: read the file).
                 # Mimic joints are built as free joints; the Robot refuses those that move the tool.
                 model = pin.buildModelFromUrdf(str(path)) if text is None else pin.buildModelFromXML(text)
                 error = None
@@ -250,9 +243,10 @@ class Robot:
         """
         path = path_arg(path, "URDF")
         regular_file(path, "URDF", MAX_URDF_BYTES, InvalidInput)
-        model = _build_model_quietly(path)
+        text, mimic = _read_urdf_joints(path)
+        model = _build_model_quietly(path, text)
         robot = cls(model, tool_frame, a_max=a_max, v_max=v_max, j_max=j_max, name=name or path.stem, home=home,
-                    mimic=_mimic_joints(path), q_lower=q_lower, q_upper=q_upper)
+                    mimic=mimic, q_lower=q_lower, q_upper=q_upper)
         robot.urdf_path = path.resolve()
         return robot
 
@@ -315,10 +309,6 @@ class Robot:
         if d is None:
             d = self._local.data = self.model.createData()
         return d
-
-    @property
-    def has_mimic(self) -> bool:
-        return False  # refused in the constructor
 
     @property
     def nq(self) -> int:

@@ -25,7 +25,7 @@ from .bisection import Evaluator, check_common, run_bracket_search
 from .bracket import _INVPHI, _REFINE, _XTOL, METHODS
 from .result import CrossingResult, SearchStatus
 
-__all__ = ["first_crossing_tabulated", "dip_cells"]
+__all__ = ["first_crossing_tabulated", "dip_cells", "golden_until_nonnegative"]
 
 
 def dip_cells(xs: Sequence[float], g: Sequence[float], t: Optional[Sequence[float]] = None) -> List[Tuple[int, int]]:
@@ -73,31 +73,42 @@ def dip_cells(xs: Sequence[float], g: Sequence[float], t: Optional[Sequence[floa
     return sorted(set(out))
 
 
+def golden_until_nonnegative(f: Callable[[float], float], a: float, b: float, xtol: float,
+                             slope: float = math.inf, f_a: Optional[float] = None) -> Tuple[Optional[float], dict]:
+    """Golden-section search for the maximum of ``f`` on ``[a, b]``, stopped at the first probe
+    where ``f >= 0``, when the bracket is narrower than ``xtol``, or when even ``slope`` (a bound
+    of |f'|) cannot lift the best value found above 0 over what is left of the bracket.
+
+    Returns ``(x, probes)``: the earliest probe with ``f(x) >= 0`` (None if none), and every
+    probe's value (``{x: f(x)}``; ``a`` included if ``f_a`` is given)."""
+    probes = {} if f_a is None else {a: f_a}
+    lo, hi = a, b
+    c, d = hi - _INVPHI * (hi - lo), lo + _INVPHI * (hi - lo)
+    probes[c], probes[d] = f(c), f(d)
+    while True:
+        ok = [x for x in sorted(probes) if probes[x] >= 0.0]
+        if ok:
+            return ok[0], probes
+        if hi - lo <= xtol or not lo < c < d < hi or max(probes[c], probes[d]) + slope * (hi - lo) < 0.0:
+            return None, probes
+        if probes[c] >= probes[d]:
+            hi, d = d, c
+            c = hi - _INVPHI * (hi - lo)
+            probes[c] = f(c)
+        else:
+            lo, c = c, d
+            d = lo + _INVPHI * (hi - lo)
+            probes[d] = f(d)
+
+
 def _max_g(ev: Evaluator, a: float, b: float, xtol: float):
     """Golden-section search for the maximum of g on [a, b] (g(a) < 0 known), stopped at the
     first admissible probe p: returns ``((q, p), x)`` with q the nearest probe left of p with
     g(q) < 0, or ``(None, argmax)`` if no probe is admissible."""
-    inv = _INVPHI
-    probes = {a: ev.g(a)}
-    c, d = b - inv * (b - a), a + inv * (b - a)
-    probes[c], probes[d] = ev.g(c), ev.g(d)
-    lo, hi = a, b
-    while True:
-        ok = [x for x in sorted(probes) if probes[x] >= 0.0]
-        if ok:
-            p = ok[0]
-            q = max(x for x in probes if x < p)
-            return (q, p), p
-        if hi - lo <= xtol or not lo < c < d < hi:
-            return None, max(probes, key=probes.get)
-        if probes[c] >= probes[d]:
-            hi, d = d, c
-            c = hi - inv * (hi - lo)
-            probes[c] = ev.g(c)
-        else:
-            lo, c = c, d
-            d = lo + inv * (hi - lo)
-            probes[d] = ev.g(d)
+    p, probes = golden_until_nonnegative(ev.g, a, b, xtol, f_a=ev.g(a))
+    if p is None:
+        return None, max(probes, key=probes.get)
+    return (max(x for x in probes if x < p), p), p
 
 
 def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float, xs: Sequence[float],
