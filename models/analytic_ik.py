@@ -321,19 +321,16 @@ class AnalyticIK:
         Q, owner = Q[keep], owner[keep]
         pw = np.einsum("nij,j->ni", P[:, :3, :3], self._pw_tool) + P[:, :3, 3] - self._p1
         a, b = pw @ np.asarray(self._n0), pw @ np.asarray(self._m0)
-        Ae, Be, Ce = self._elbow
-        Aw, Bw, Cw = self._wrist
-        c, s_ = np.cos(Q[:, [0, 2, 4]]), np.sin(Q[:, [0, 2, 4]])
-        lab = (4 * (a[owner] * c[:, 0] + b[owner] * s_[:, 0] < 0)
-               + 2 * (Ae * c[:, 1] + Be * s_[:, 1] + Ce < 0)
-               + (Aw * c[:, 2] + Bw * s_[:, 2] + Cw < 0)).astype(int)
-        return Q, lab, owner
+        return Q, self._labels_of(self._flag_values(Q, a[owner], b[owner])), owner
 
     def flags(self, Q: np.ndarray, pose: np.ndarray) -> np.ndarray:
         """The three flag values (k, 3) (shoulder, elbow, wrist) of solutions ``Q`` of ``pose``:
         positive for front / up / noflip, negative for back / down / flip, ~0 at a singularity."""
         pw = pose[:3, :3] @ self._pw_tool + pose[:3, 3] - self._p1
-        a, b = float(np.dot(self._n0, pw)), float(np.dot(self._m0, pw))
+        return self._flag_values(Q, float(np.dot(self._n0, pw)), float(np.dot(self._m0, pw)))
+
+    def _flag_values(self, Q: np.ndarray, a, b) -> np.ndarray:
+        """:meth:`flags` given the shoulder constants ``a``, ``b`` (per pose, or per row of Q)."""
         q1, q3, q5 = Q[:, 0], Q[:, 2], Q[:, 4]
         shoulder = a * np.cos(q1) + b * np.sin(q1)
         A, B, C = self._elbow
@@ -349,7 +346,10 @@ class AnalyticIK:
         return np.array([math.hypot(a, b) + 1e-300, sum(map(abs, self._elbow)) + 1e-300, sum(map(abs, self._wrist)) + 1e-300])
 
     def labels(self, Q: np.ndarray, pose: np.ndarray) -> np.ndarray:
-        f = self.flags(Q, pose)
+        return self._labels_of(self.flags(Q, pose))
+
+    @staticmethod
+    def _labels_of(f: np.ndarray) -> np.ndarray:
         return (4 * (f[:, 0] < 0) + 2 * (f[:, 1] < 0) + (f[:, 2] < 0)).astype(int)
 
     def start_labels(self, q: np.ndarray, pose: np.ndarray) -> frozenset:
