@@ -229,25 +229,19 @@ def _plan_nlp(scenario: Scenario, tol: float, t0: float, *, formulation, solver,
     }
     if res.trajectory is not None:
         details["trajectory"] = res.trajectory
-    evaluations = search.evaluations if search is not None else 0
+    evaluations = (search.evaluations if search is not None else 0) + int(res.details.get("evaluations", 0))
     if not res.success:
         return _no_solution(method, t0, window, f"NLP ({res.formulation}, {res.solver}): {res.message}",
                             evaluations, res.iterations, details)
-    s_c = float(res.s)
-    t_o = scenario.object_arrival_time(s_c)
-    arr = scenario.robot_arrival(s_c)
-    t_r = arr.time if arr.reachable else float(res.catch_time)
-    if t_r > float(res.catch_time) + max(tol, 1e-6):
-        # The NLP's motion is not the planner's t_r (e.g. another joint representative): never
-        # report a catch the scenario's own timing says the robot is late for.
-        return _no_solution(method, t0, window, f"the NLP's catch at s = {s_c:.6g} m is not admissible under the scenario's "
-                            f"t_r ({t_r:.6g} s > catch time {float(res.catch_time):.6g} s)", evaluations, res.iterations, details)
-    waiting = window is not None and abs(s_c - window[0]) < 1e-6 and t_r < t_o - tol
+    # Judged by the NLP's own q_f (its timing-law arrival, FK, limits), never by a second IK.
+    s_c, T = float(res.s), float(res.catch_time)
+    t_r = float(res.robot_arrival)
+    details["pose_error"] = res.pose_error
     return _solution_at(
-        scenario, s_c, Mode.WAITING if waiting else Mode.OPTIMAL, method=method, evaluations=evaluations,
+        scenario, s_c, Mode.WAITING if t_r < T - tol else Mode.OPTIMAL, method=method, evaluations=evaluations,
         iterations=res.iterations, t0=t0, window=window, details=details,
         message=f"NLP ({res.formulation}, {res.solver}, {res.warm_start} start): {res.message}",
-        q=res.q_f, catch_time=float(res.catch_time), robot_arrival=t_r, swivel=res.swivel,
+        q=res.q_f, catch_time=T, robot_arrival=t_r, swivel=res.swivel, branch=res.branch,
     )
 
 

@@ -261,6 +261,15 @@ class AnalyticIK:
         # W = R sin(q5 - q5s) (+C = 0): the straight wrist q5s has W = 0 and W' = R > 0 there.
         self._wrist = (A, B, C)
 
+    def flag_terms(self) -> dict:
+        """Constants of the three flag functions, for builders of other expressions of them
+        (the NLP's branch constraints): with ``pw = R @ pw_tool + p - p1`` for a tool pose
+        ``(R, p)``, the flags of a solution ``q`` are ``shoulder = (n0 . pw) cos q1 + (m0 . pw)
+        sin q1``, ``elbow = A cos q3 + B sin q3 + C`` with ``(A, B, C) = elbow`` and ``wrist``
+        likewise in ``q5``; positive for front / up / noflip."""
+        return {"pw_tool": np.array(self._pw_tool), "p1": np.array(self._p1), "n0": np.array(self._n0),
+                "m0": np.array(self._m0), "elbow": tuple(self._elbow), "wrist": tuple(self._wrist)}
+
     # ------------------------------------------------------------------ queries
     def solve(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Exact IK solutions of the 4x4 tool pose (base frame).

@@ -1,6 +1,6 @@
 """Registry of NLP back ends, each in its own module and registered behind a guarded import.
 
-A back end is an object with ``name`` and ``solve(nlp: TranscribedNLP) -> BackendOutput``. A back
+A back end is an object with ``name`` and ``build(nlp) -> Built`` and ``solve(built, instance) -> BackendOutput``. A back
 end whose plugin is missing from the installed CasADi is simply not registered, so asking for it
 raises :class:`~intercept.exceptions.SolverNotFound` listing the ones that were found.
 """

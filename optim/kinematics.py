@@ -14,7 +14,7 @@ import numpy as np
 
 from intercept.exceptions import InvalidScenario
 
-__all__ = ["tool_fk", "rotation_error"]
+__all__ = ["tool_fk", "rotation_error", "robot_key", "branch_flags"]
 
 _REVOLUTE = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
 _PRISMATIC = {"JointModelPX": (1.0, 0.0, 0.0), "JointModelPY": (0.0, 1.0, 0.0), "JointModelPZ": (0.0, 0.0, 1.0)}
@@ -34,18 +34,25 @@ def _axis_rotation(ca: Any, axis: np.ndarray, angle: Any) -> Any:
     return ca.DM.eye(3) + s * ca.DM(K) + (1 - c) * ca.DM(K @ K)
 
 
+def _axis_of(joint: Any) -> np.ndarray:
+    """Axis of an unaligned revolute/prismatic joint (the generic ``JointModel`` wrapper of a
+    model's ``joints`` list has no ``axis``; the concrete model from ``extract()`` has)."""
+    concrete = joint.extract() if hasattr(joint, "extract") else joint
+    return np.asarray(concrete.axis, dtype=float).reshape(3)
+
+
 def _joint_motion(ca: Any, joint: Any, qi: Any) -> tuple[Any, Any]:
     """(R, p) of a joint's motion at its coordinate ``qi`` (a CasADi scalar)."""
     kind = joint.shortname()
     if kind in _REVOLUTE:
         return _axis_rotation(ca, np.array(_REVOLUTE[kind]), qi), ca.DM.zeros(3, 1)
     if kind == "JointModelRevoluteUnaligned":
-        axis = np.asarray(joint.axis, dtype=float).reshape(3)
+        axis = _axis_of(joint)
         return _axis_rotation(ca, axis / np.linalg.norm(axis), qi), ca.DM.zeros(3, 1)
     if kind in _PRISMATIC:
         return ca.DM.eye(3), ca.DM(np.array(_PRISMATIC[kind])) * qi
     if kind == "JointModelPrismaticUnaligned":
-        axis = np.asarray(joint.axis, dtype=float).reshape(3)
+        axis = _axis_of(joint)
         return ca.DM.eye(3), ca.DM(axis / np.linalg.norm(axis)) * qi
     raise InvalidScenario(
         f"joint type {kind} is not supported by the CasADi kinematics (revolute or prismatic with "
@@ -109,3 +116,47 @@ def rotation_error(R: Any, R_target: Any) -> Any:
     M = ca.mtimes(R_target.T, R)
     e = 0.5 * ca.vertcat(M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1])
     return e, ca.trace(M)
+
+
+def robot_key(robot: Any) -> bytes:
+    """A key of everything the NLPs' kinematics read from ``robot`` (joint types, axes,
+    placements, tool frame): robots loaded twice from the same URDF share built NLPs."""
+    key = getattr(robot, "_nlp_key", None)
+    if key is not None:
+        return key
+    model = robot.model
+    parts = [model.nq.to_bytes(4, "little")]
+    for i in range(1, model.njoints):
+        joint = model.joints[i]
+        kind = joint.shortname()
+        parts.append(kind.encode())
+        parts.append(int(model.parents[i]).to_bytes(4, "little"))
+        parts.append(model.jointPlacements[i].homogeneous.tobytes())
+        if "Unaligned" in kind:
+            parts.append(_axis_of(joint).tobytes())
+    frame = model.frames[robot.tool_frame_id]
+    parts.append(int(frame.parentJoint).to_bytes(4, "little"))
+    parts.append(frame.placement.homogeneous.tobytes())
+    key = b"|".join(parts)
+    try:
+        robot._nlp_key = key
+    except AttributeError:  # a robot type without instance attributes: recompute next time
+        pass
+    return key
+
+
+def branch_flags(ca: Any, terms: dict, q: Any, R_grasp: Any, p_grasp: Any) -> Any:
+    """The three branch flags (shoulder, elbow, wrist) of ``q`` at the tool pose ``(R_grasp,
+    p_grasp)`` as a ``(3, 1)`` CasADi expression, from
+    :meth:`~intercept.models.analytic_ik.AnalyticIK.flag_terms` (positive: front / up / noflip,
+    the signs that make the IK branch labels)."""
+    pw = ca.mtimes(R_grasp, ca.DM(terms["pw_tool"].reshape(3, 1))) + p_grasp - ca.DM(terms["p1"].reshape(3, 1))
+    a = ca.dot(ca.DM(terms["n0"].reshape(3, 1)), pw)
+    b = ca.dot(ca.DM(terms["m0"].reshape(3, 1)), pw)
+    Ae, Be, Ce = terms["elbow"]
+    Aw, Bw, Cw = terms["wrist"]
+    return ca.vertcat(
+        a * ca.cos(q[0]) + b * ca.sin(q[0]),
+        Ae * ca.cos(q[2]) + Be * ca.sin(q[2]) + Ce,
+        Aw * ca.cos(q[4]) + Bw * ca.sin(q[4]) + Cw,
+    )

@@ -14,7 +14,50 @@ import numpy as np
 
 from intercept.exceptions import InvalidInput
 
-__all__ = ["RendezvousProblem", "TranscribedNLP", "swivel_sign"]
+__all__ = ["RendezvousProblem", "TranscribedNLP", "NLPInstance", "Parameters", "parameter_symbols", "swivel_sign"]
+
+
+@dataclass(frozen=True)
+class Parameters:
+    """The symbolic parameters of a built NLP (see :meth:`RendezvousProblem.parameters`)."""
+
+    p: Any
+    q0: Any
+    t_now: Any
+    c: Any
+    d: Any
+    speed: Any
+    s_detect: Any
+    t_detect: Any
+    R_grasp: Any
+    v_max: Any
+    a_max: Any
+
+    def s_of_time(self, T: Any) -> Any:
+        """Object coordinate [m] at time ``T`` [s]."""
+        return self.s_detect + self.speed * (T - self.t_detect)
+
+    def grasp_position(self, s: Any) -> Any:
+        """Tool position [m] of a catch at ``s`` [m], ``(3, 1)``."""
+        return self.c + s * self.d
+
+
+def parameter_symbols(ca: Any, n: int) -> Parameters:
+    """A CasADi ``SX`` parameter vector for an ``n``-joint problem, and its named slices."""
+    p = ca.SX.sym("p", 3 * n + 19)
+    i = 0
+
+    def take(k: int) -> Any:
+        nonlocal i
+        out = p[i : i + k]
+        i += k
+        return out
+
+    q0, t_now, c, d = take(n), take(1), take(3), take(3)
+    speed, s_detect, t_detect = take(1), take(1), take(1)
+    R = ca.reshape(take(9), 3, 3)
+    v_max, a_max = take(n), take(n)
+    return Parameters(p, q0, t_now, c, d, speed, s_detect, t_detect, R, v_max, a_max)
 
 
 def swivel_sign(robot: Any, direction: str) -> float:
@@ -130,29 +173,35 @@ class RendezvousProblem:
         """Tool position [m] of a catch at ``s`` [m]."""
         return self.belt_origin + np.array([0.0, 0.0, self.grasp_height]) + float(s) * self.belt_direction
 
-    def grasp_position_expr(self, s: Any) -> Any:
-        """:meth:`grasp_position` for a CasADi scalar ``s``: a ``(3, 1)`` expression [m]."""
-        import casadi as ca
+    def target_bounds(self, direction: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds [rad] on the joint target: the joint limits, and for a base turning rule
+        ("cw"/"ccw", default: this problem's) the base target on the allowed side of ``q0``.
 
-        return ca.DM(self.belt_origin + np.array([0.0, 0.0, self.grasp_height])) + s * ca.DM(self.belt_direction)
-
-    def target_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds [rad] on the joint target: the limits, cut to the search's target rule.
-
-        :class:`~intercept.models.arrival.ArrivalModel` sends every non-base joint to the
-        representative (modulo 2*pi) of its IK angle nearest to the start angle, and the base to
-        the nearest one in the allowed direction. As bounds: ``|q_f,j - q0_j| <= pi`` for the
-        non-base joints, and ``0 <= sign (q_f,0 - q0_0) <= 2 pi`` for the base (``|.| <= pi``
-        when the direction is free), so the NLP and the search have the same admissible targets.
+        The search's candidates are, per IK solution, the representative (modulo 2*pi) of each
+        revolute joint within the limits nearest to the start angle, and for the base the
+        nearest one in each allowed direction. Under the trapezoid law a joint's time grows
+        with its distance, so within these bounds the NLP's optimum takes the same
+        representatives: the two have the same admissible catches, also where the only target
+        within the limits is more than pi away (a joint started near a limit).
         """
-        q0 = self.q0
-        lo = np.maximum(self.q_lower, q0 - np.pi)
-        hi = np.minimum(self.q_upper, q0 + np.pi)
-        if self.swivel_sign > 0:
-            lo[0], hi[0] = max(self.q_lower[0], q0[0]), min(self.q_upper[0], q0[0] + 2 * np.pi)
-        elif self.swivel_sign < 0:
-            lo[0], hi[0] = max(self.q_lower[0], q0[0] - 2 * np.pi), min(self.q_upper[0], q0[0])
+        sign = self.swivel_sign if direction is None else swivel_sign(self.scenario.robot, direction)
+        lo, hi = self.q_lower.copy(), self.q_upper.copy()
+        if sign > 0:
+            lo[0] = max(lo[0], self.q0[0])
+        elif sign < 0:
+            hi[0] = min(hi[0], self.q0[0])
         return lo, hi
+
+    def parameters(self) -> np.ndarray:
+        """The numbers of this problem that the built NLPs take as parameters, in the order of
+        :func:`parameter_symbols`: ``q0`` (n), ``t_now``, the belt line at grasp height
+        ``c`` (3), its direction ``d`` (3), ``speed``, ``s_detect``, ``t_detect``, ``R_grasp``
+        (9, column-major), ``v_max`` (n), ``a_max`` (n)."""
+        c = self.belt_origin + np.array([0.0, 0.0, self.grasp_height])
+        return np.concatenate([
+            self.q0, [self.t_now], c, self.belt_direction, [self.speed, self.s_detect, self.t_detect],
+            self.R_grasp.reshape(-1, order="F"), self.v_max, self.a_max,
+        ])
 
     @property
     def T_bounds(self) -> tuple[float, float]:
@@ -162,41 +211,76 @@ class RendezvousProblem:
 
 @dataclass
 class TranscribedNLP:
-    """A transcription ready for a back end: ``min f(x) s.t. lbg <= g(x) <= ubg, lbx <= x <= ubx``.
+    """A transcription built once per robot: ``min f(x, p) s.t. lbg <= g(x, p) <= ubg, lbx <= x <= ubx``.
+
+    The problem's numbers enter as the parameter ``p`` (:meth:`RendezvousProblem.parameters`)
+    and as the bounds, so one build serves every scenario of the same robot.
 
     Attributes:
         formulation: "endpoint" or "trajectory".
-        x, f, g: CasADi symbols/expressions (``SX`` or ``MX``).
-        lbx, ubx, lbg, ubg: bounds (numpy arrays).
-        x0: initial guess (numpy array).
-        decode: maps a numeric ``x`` to a dict with at least ``T``, ``q_f`` (and the trajectory).
+        x, p, f, g: CasADi symbols/expressions (``SX``).
         equality: mask of the rows of ``g`` that are equalities.
+        flag_rows: index of the first of the three branch-flag rows of ``g`` (None: the robot
+            has no analytic IK, so no branch constraint).
+        instance: ``instance(problem, direction, label, guess) -> NLPInstance``: the bounds,
+            parameters and initial guess of one solve.
+        decode: maps a numeric ``x`` to a dict with ``T``, ``q_f`` and the trajectory (or None).
         stage_structure: for staged problems, what the fatrop back end needs (else None).
     """
 
     formulation: str
     x: Any
+    p: Any
     f: Any
     g: Any
+    equality: np.ndarray
+    flag_rows: int | None
+    instance: Callable[..., "NLPInstance"]
+    decode: Callable[..., dict]
+    stage_structure: dict | None = None
+    _g_fun: Any = field(default=None, repr=False)
+
+    def g_value(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """``g(x, p)`` as numbers."""
+        if self._g_fun is None:
+            import casadi as ca
+
+            self._g_fun = ca.Function("g", [self.x, self.p], [self.g])
+        return np.array(self._g_fun(x, p), dtype=float).ravel()
+
+    def flag_bounds(self, lbg: np.ndarray, ubg: np.ndarray, label: int | None) -> None:
+        """Set the branch-flag rows' bounds to branch ``label``'s signs (free for None or -1)."""
+        if self.flag_rows is None:
+            return
+        for k, bit in enumerate((4, 2, 1)):
+            r = self.flag_rows + k
+            if label is None or label < 0:
+                lbg[r], ubg[r] = -np.inf, np.inf
+            elif label & bit:
+                lbg[r], ubg[r] = -np.inf, 0.0
+            else:
+                lbg[r], ubg[r] = 0.0, np.inf
+
+    def violation(self, inst: "NLPInstance", x: np.ndarray) -> float:
+        """Largest bound or constraint violation of ``inst`` at ``x`` (max norm, in the constraints' units)."""
+        g = self.g_value(x, inst.p)
+        x = np.asarray(x, dtype=float).ravel()
+        viol = [
+            np.max(np.maximum(inst.lbx - x, 0.0), initial=0.0),
+            np.max(np.maximum(x - inst.ubx, 0.0), initial=0.0),
+            np.max(np.maximum(inst.lbg - g, 0.0), initial=0.0),
+            np.max(np.maximum(g - inst.ubg, 0.0), initial=0.0),
+        ]
+        return float(max(viol))
+
+
+@dataclass
+class NLPInstance:
+    """The numbers of one solve of a :class:`TranscribedNLP`: bounds, parameters, initial guess."""
+
+    x0: np.ndarray
     lbx: np.ndarray
     ubx: np.ndarray
     lbg: np.ndarray
     ubg: np.ndarray
-    x0: np.ndarray
-    decode: Callable[[np.ndarray], dict]
-    equality: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
-    stage_structure: dict | None = None
-
-    def violation(self, x: np.ndarray) -> float:
-        """Largest bound or constraint violation at ``x`` (max norm, in the constraints' units)."""
-        import casadi as ca
-
-        g = np.array(ca.Function("g", [self.x], [self.g])(x), dtype=float).ravel()
-        x = np.asarray(x, dtype=float).ravel()
-        viol = [
-            np.max(np.maximum(self.lbx - x, 0.0), initial=0.0),
-            np.max(np.maximum(x - self.ubx, 0.0), initial=0.0),
-            np.max(np.maximum(self.lbg - g, 0.0), initial=0.0),
-            np.max(np.maximum(g - self.ubg, 0.0), initial=0.0),
-        ]
-        return float(max(viol))
+    p: np.ndarray

@@ -87,6 +87,10 @@ class NLPResult:
             "qdot": (N+1, n) [rad/s], "qddot": (N, n) [rad/s^2]}`` (``qddot[k]`` is constant on
             ``[t[k], t[k+1]]``); None otherwise or without success.
         message: a sentence on the outcome.
+        robot_arrival: when the robot reaches ``q_f`` [s]: the scenario's timing law from the start
+            state (judged by the answer's own ``q_f``, never a second IK), or None.
+        branch: IK branch of ``q_f`` ("front/up/noflip", ..., "numeric"), or None.
+        pose_error: tool pose error of ``q_f`` against the grasp pose [m or rad, the larger], or None.
         last_iterate: the solver's last iterate ``{"T", "s", "q_f"}`` (also on failure).
         details: extras: per-direction outcomes for swivel "any", the N, warm-start source, ...
     """
@@ -107,6 +111,9 @@ class NLPResult:
     constraint_violation: float
     trajectory: dict | None = None
     message: str = ""
+    robot_arrival: float | None = None
+    branch: str | None = None
+    pose_error: float | None = None
     last_iterate: dict | None = field(default=None, compare=False)
     details: dict = field(default_factory=dict, compare=False)
 

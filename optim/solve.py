@@ -1,4 +1,23 @@
-"""``solve_rendezvous``: choose the problem, its transcription and its back end, and run them."""
+"""``solve_rendezvous``: choose the problem, its transcription and its back end, and run them.
+
+A solve is a handful of *starts*, each on one curve of t_r (an IK branch and a base turning
+direction, the curves the search takes the minimum of): the NLP of that start is constrained to
+the scenario's turning rule and solved from the curve's point; where its answer lies on a branch
+the scenario's rule excludes, it is solved again with the shoulder/elbow/wrist flags constrained
+to the start's branch. The earliest valid answer over the starts is the answer.
+
+* ``warm_start="search"``: one start, at the search's catch on its curve (the earliest
+  admissible point of t_r is the earliest admissible point of the curve it lies on, so no other
+  curve can catch earlier);
+* ``warm_start="cold"`` (and a search that found nothing): the curves are tabulated on a coarse
+  grid of the window (one vectorised IK call); each curve's first late-to-admissible change gives
+  a start (one regula falsi step), and the :data:`COLD_STARTS` curves that catch earliest on
+  the grid (or are least late) are solved.
+
+Every answer is judged by its own joint target ``q_f``, never by a second IK: the tool pose of
+``q_f`` (Pinocchio FK) against the grasp pose at the catch point, the joint limits, and the robot's
+arrival under the scenario's timing law from ``q0`` to ``q_f``.
+"""
 
 from __future__ import annotations
 
@@ -11,118 +30,214 @@ import numpy as np
 from intercept.exceptions import InvalidInput, UnknownName
 
 from .backends import get_backend
+from .cache import built_nlp
 from .problem import RendezvousProblem
 from .result import NLPResult, NLPStatus
 
-__all__ = ["solve_rendezvous", "FORMULATIONS", "WARM_STARTS", "VIOLATION_TOL"]
+__all__ = ["solve_rendezvous", "FORMULATIONS", "WARM_STARTS", "VIOLATION_TOL", "MAX_N", "COLD_STARTS"]
 
 FORMULATIONS = ("endpoint", "trajectory")
 WARM_STARTS = ("search", "cold")
 VIOLATION_TOL = 1e-6  # largest constraint violation accepted at a "solved" answer
-COLD_GRID = 9  # IK points along the window for a cold start
+POSE_TOL = 1e-6  # [m] / [rad]: largest tool pose error of an accepted answer (judged by FK)
+LIMIT_TOL = VIOLATION_TOL  # [rad]: a target this close outside a limit (interior-point bound relaxation) is put on it, then judged by FK
+MAX_N = 400  # trajectory intervals (N = 400 solves in ~2-5 s; beyond, use a finer search instead)
+COLD_GRID = 17  # window points of a cold start's table
+COLD_STARTS = 4  # curves solved from a cold start
 
 
-def _directions(scenario: Any) -> list[str]:
-    if scenario.swivel in ("cw", "ccw"):
-        return [scenario.swivel]
-    return ["cw", "ccw"] if scenario.robot.base_is_vertical else ["any"]
-
-
-def _cold_guess(scenario: Any, problem: RendezvousProblem, direction: str) -> tuple[float, np.ndarray] | None:
-    """(T, q_f) guess from the branch IK on a coarse grid of the window, without the search.
-
-    Nine points across the window; where the robot goes from late to not late (t_r <= t_o)
-    between two neighbours, the guess is the IK at the linear interpolation of the lateness
-    between them (one regula falsi step); if the first point is already admissible, that point;
-    if none is, the least late one. T is the object's arrival at the guess. None if no point is
-    reachable on q0's branch.
-    """
-    swivel = None if direction == "any" else direction
-    grid = np.linspace(problem.s_lo, problem.s_hi, COLD_GRID)
-    times = scenario.robot_arrival_times(grid, swivel)  # one vectorised call over the grid
-    best, prev = None, None
-    for s, t_r in zip(grid.tolist(), times.tolist()):
-        if not math.isfinite(t_r):
-            prev = None
-            continue
-        late = t_r - problem.time_of_s(s)
-        if late <= 0.0:
-            if prev is not None:
-                s_prev, late_prev = prev
-                s_mid = s_prev + (s - s_prev) * late_prev / (late_prev - late)
-                mid = scenario.robot_arrival(s_mid, swivel)
-                if mid.reachable:
-                    return problem.time_of_s(s_mid), np.array(mid.q, dtype=float)
-            return problem.time_of_s(s), np.array(scenario.robot_arrival(s, swivel).q, dtype=float)
-        prev = (s, late)
-        if best is None or late < best[0]:
-            best = (late, s)
-    if best is None:
-        return None
-    return problem.time_of_s(best[1]), np.array(scenario.robot_arrival(best[1], swivel).q, dtype=float)
-
-
-def _search_guess(scenario: Any, direction: str) -> tuple[float, np.ndarray] | None:
-    from intercept.planner import plan
-
-    variant = scenario if direction == "any" or direction == scenario.swivel else scenario.replace(swivel=direction)
-    sol = plan(variant, method="improved")
-    if not sol.found:
-        return None
-    return float(sol.catch_time), np.array(sol.q, dtype=float)
-
-
-def _swivel_used(scenario: Any, q_f: np.ndarray) -> str:
+def _direction_of(scenario: Any, q_f: np.ndarray) -> str:
     d = float(q_f[0] - scenario.q0[0])
     if abs(d) < 1e-9:
         return "none"
     return "ccw" if d * scenario.robot.base_axis_sign > 0 else "cw"
 
 
-def _one_direction(scenario, direction, formulation, backend, warm_start, N, match_belt_velocity) -> dict:
-    from .endpoint import build_endpoint
-    from .trajectory import build_trajectory
+def _label_of(scenario: Any, s: float, q: np.ndarray) -> int | None:
+    """Branch label of configuration ``q`` at the grasp pose of ``s`` (None: numeric IK)."""
+    ik = scenario.robot.analytic_ik
+    if ik is None:
+        return None
+    pose = scenario.conveyor.grasp_pose(float(s)).homogeneous
+    return int(ik.labels(np.asarray(q, dtype=float).reshape(1, -1), pose)[0])
 
-    problem = RendezvousProblem.from_scenario(scenario, direction)
-    t_ws = time.perf_counter()
-    guess, used = None, "cold"
-    if warm_start == "search":
-        guess = _search_guess(scenario, direction)
-        used = "search" if guess is not None else "cold"
-    if guess is None:
-        guess = _cold_guess(scenario, problem, direction)
-    if guess is None:  # the belt is unreachable on q0's branch: start from q0 itself
-        guess = (problem.T_bounds[0], problem.q0.copy())
-    warm_time = time.perf_counter() - t_ws
 
-    t0 = time.perf_counter()
-    if formulation == "endpoint":
-        nlp = build_endpoint(problem, guess[0], guess[1])
+def _bounds_direction(scenario: Any, direction: str) -> str:
+    """The turning rule a start on a curve of ``direction`` is solved under: the scenario's own
+    rule (under "any" the NLP may end on either side, as the search's minimum over both
+    directions may; the start point alone picks the basin)."""
+    return scenario.swivel
+
+
+def _search_start(scenario: Any) -> tuple[list[dict], int]:
+    """The search's catch as a start (or none), and the t_r evaluations it cost."""
+    from intercept.planner import plan
+
+    sol = plan(scenario, method="improved")
+    if not sol.found:
+        return [], sol.evaluations
+    q = np.array(sol.q, dtype=float)
+    direction = _direction_of(scenario, q)
+    return [{"direction": _bounds_direction(scenario, direction), "label": _label_of(scenario, sol.s, q),
+             "guess": (float(sol.catch_time), q), "source": "search"}], sol.evaluations
+
+
+def _cold_starts(scenario: Any, problem: RendezvousProblem) -> tuple[list[dict], int]:
+    """Starts from a coarse table of every curve over the window, without the search, and the
+    t_r evaluations they cost (grid points + regula falsi points)."""
+    from intercept.models.arrival_table import DIRECTIONS
+
+    am = scenario.arrival_model
+    grid = np.linspace(problem.s_lo, problem.s_hi, COLD_GRID)
+    Q, L, own = am.backend.solve_flat(grid)
+    evaluations = COLD_GRID
+    per_curve: dict = {}
+    if len(Q):
+        targets, labels, codes, durations, rows = am.candidates(Q, L)
+        for tgt, lab, code, dur, row in zip(targets, labels.tolist(), codes.tolist(), durations.tolist(), rows.tolist()):
+            i = int(own[row])
+            key = (int(lab), DIRECTIONS[int(code)])
+            best = per_curve.setdefault(key, {})
+            if i not in best or dur < best[i][0]:
+                best[i] = (dur, tgt)
+    ranked = []
+    for key, points in per_curve.items():
+        pick, prev = None, None
+        least = None
+        for i in sorted(points):
+            s = float(grid[i])
+            late = problem.t_now + points[i][0] - problem.time_of_s(s)
+            if least is None or late < least[0]:
+                least = (late, i)
+            if late <= 0.0:
+                if prev is not None and prev[0] == i - 1:
+                    s_prev, late_prev = float(grid[prev[0]]), prev[1]
+                    s_mid = s_prev + (s - s_prev) * late_prev / (late_prev - late)
+                    evaluations += 1
+                    arr = am.arrival_on(s_mid, key)
+                    if arr.reachable:
+                        pick = (0, s_mid, problem.time_of_s(s_mid), np.array(arr.q, dtype=float))
+                if pick is None:
+                    pick = (0, s, problem.time_of_s(s), np.array(points[i][1], dtype=float))
+                break
+            prev = (i, late)
+        if pick is None:
+            late, i = least
+            pick = (1, late, problem.time_of_s(float(grid[i])), np.array(points[i][1], dtype=float))
+        label = None if key[0] < 0 else key[0]
+        ranked.append((pick[0], pick[1], {"direction": _bounds_direction(scenario, key[1]), "label": label,
+                                          "guess": (pick[2], pick[3]), "source": "cold"}))
+    ranked.sort(key=lambda r: (r[0], r[1]))
+    starts = [r[2] for r in ranked[:COLD_STARTS]]
+    if not starts:  # the belt is unreachable on every allowed curve: start from q0 itself
+        starts = [{"direction": scenario.swivel, "label": None, "guess": (problem.T_bounds[0], problem.q0.copy()),
+                   "source": "cold"}]
+    return starts, evaluations
+
+
+def judge(scenario: Any, problem: RendezvousProblem, T: float, q_f: np.ndarray, *, moving_end: bool = False,
+          own_motion: bool = False) -> dict:
+    """An NLP answer ``(T, q_f)`` judged by its own joint target.
+
+    Returns:
+        ``{"ok", "why", "q_f" (put on a limit it is within LIMIT_TOL of), "pose_error",
+        "robot_arrival", "branch", "swivel"}``: ``robot_arrival`` [s] is the scenario's timing
+        law from ``(q0, v0)`` at ``t_now`` to ``q_f`` (for ``moving_end``, a target with a
+        velocity, the NLP's own catch time ``T``). With ``own_motion`` (the trajectory
+        formulation, whose answer is a motion reaching ``q_f`` at ``T``) the arrival is at the
+        latest ``T``; otherwise an arrival after ``T`` rejects the answer.
+    """
+    from intercept.models.analytic_ik import branch_name
+
+    robot = scenario.robot
+    q = np.array(q_f, dtype=float)
+    out = {"ok": False, "why": "", "q_f": q, "pose_error": math.inf, "robot_arrival": None, "branch": None,
+           "swivel": _direction_of(scenario, q)}
+    if not (np.all(np.isfinite(q)) and math.isfinite(T)):
+        out["why"] = "the answer is not finite"
+        return out
+    lo, hi = robot.q_lower, robot.q_upper
+    bad = np.nonzero((q < lo - LIMIT_TOL) | (q > hi + LIMIT_TOL))[0]
+    if bad.size:
+        j = int(bad[0])
+        out["why"] = f"joint {robot.joint_names[j]!r} at {q[j]:.9g} is outside its limits [{lo[j]:.6g}, {hi[j]:.6g}]"
+        return out
+    q = np.clip(q, lo, hi)
+    out["q_f"] = q
+    s = problem.s_of_time(T)
+    M = robot.fk(q)
+    target = scenario.conveyor.grasp_pose(float(s))
+    dp = float(np.linalg.norm(M.translation - target.translation))
+    c = (np.trace(target.rotation.T @ M.rotation) - 1.0) / 2.0
+    dr = float(math.acos(min(1.0, max(-1.0, c))))
+    out["pose_error"] = max(dp, dr)
+    if out["pose_error"] > POSE_TOL:
+        out["why"] = f"the tool pose of q_f is {dp:.3g} m / {dr:.3g} rad off the grasp pose at s = {s:.6g} m"
+        return out
+    label = _label_of(scenario, s, q)
+    out["branch"] = branch_name(label)
+    if scenario.branch == "start" and label is not None:
+        allowed = scenario.arrival_model.start_labels
+        if allowed is not None and label not in allowed:
+            out["why"] = f"q_f is on branch {branch_name(label)}, not the start configuration's (branch rule 'start')"
+            out["branch_excluded"] = True
+            return out
+    if moving_end:
+        out["robot_arrival"] = float(T)
     else:
-        nlp = build_trajectory(problem, guess[0], guess[1], N=N, match_belt_velocity=match_belt_velocity)
-    out = backend.solve(nlp)
-    violation = nlp.violation(out.x) if np.all(np.isfinite(out.x)) else math.inf
-    decoded = nlp.decode(out.x)
-    status = out.status
-    note = ""
-    if status is NLPStatus.SOLVED and not violation <= VIOLATION_TOL:
-        status = NLPStatus.FAILED
-        note = f"the solver reported {out.return_status} but constraints are violated by {violation:.3g} at its answer"
+        law = scenario.arrival_model.timing
+        out["robot_arrival"] = problem.t_now + float(law.duration(problem.q0, q, scenario.v0))
+        if own_motion and out["robot_arrival"] > T:
+            # the NLP's own motion reaches q_f at T (jerk limits it does not model can make the
+            # timing law slower): it is the witness, the robot arrives at T
+            out["robot_arrival"] = float(T)
+        elif out["robot_arrival"] > T + VIOLATION_TOL:
+            out["why"] = (f"the timing law needs until {out['robot_arrival']:.9g} s to reach q_f, after the NLP's "
+                          f"catch time {T:.9g} s")
+            return out
+    out["ok"] = True
+    return out
+
+
+def _solve_start(scenario, problem, built, backend, start, moving_end) -> dict:
+    """One start: first with the branch flags free (the smaller problem, which the solvers
+    handle best); only if that answer lies on a branch the scenario's rule excludes, again with
+    the flags constrained to the start's branch."""
+    run = _solve_once(scenario, problem, built, backend, start, moving_end, None)
+    verdict = run["verdict"]
+    if verdict is not None and verdict.get("branch_excluded") and start["label"] is not None and built.nlp.flag_rows is not None:
+        again = _solve_once(scenario, problem, built, backend, start, moving_end, start["label"])
+        again["iterations"] += run["iterations"]
+        again["solve_time_s"] += run["solve_time_s"]
+        again["note"] = (again["note"] + "; " if again["note"] else "") + "re-solved with the branch flags constrained"
+        return again
+    return run
+
+
+def _solve_once(scenario, problem, built, backend, start, moving_end, label) -> dict:
+    nlp = built.nlp
+    inst = nlp.instance(problem, start["direction"], label, start["guess"])
+    out = backend.solve(built, inst)
+    violation = nlp.violation(inst, out.x) if np.all(np.isfinite(out.x)) else math.inf
+    decoded = nlp.decode(out.x, problem.t_now)
+    status, note, verdict = out.status, "", None
+    if status is NLPStatus.SOLVED:
+        if not violation <= VIOLATION_TOL:
+            status = NLPStatus.FAILED
+            note = f"the solver reported {out.return_status} but constraints are violated by {violation:.3g} at its answer"
+        else:
+            verdict = judge(scenario, problem, decoded["T"], decoded["q_f"], moving_end=moving_end,
+                            own_motion=nlp.formulation == "trajectory")
+            if not verdict["ok"]:
+                status = NLPStatus.FAILED
+                note = f"the solver reported {out.return_status} but its answer is not a catch: {verdict['why']}"
     return {
-        "direction": direction,
-        "status": status,
-        "return_status": out.return_status,
-        "iterations": out.iterations,
-        "violation": violation,
-        "T": decoded["T"],
-        "s": problem.s_of_time(decoded["T"]),
-        "q_f": decoded["q_f"],
-        "trajectory": decoded["trajectory"],
-        "objective": out.objective,
-        "warm_start": used,
-        "warm_start_time_s": warm_time,
-        "solve_time_s": time.perf_counter() - t0,
-        "note": note,
+        "direction": start["direction"], "label": start["label"], "warm_start": start["source"],
+        "status": status, "return_status": out.return_status, "iterations": out.iterations, "violation": violation,
+        "T": decoded["T"], "s": problem.s_of_time(decoded["T"]),
+        "q_f": verdict["q_f"] if verdict is not None and verdict["ok"] else decoded["q_f"],
+        "trajectory": decoded["trajectory"], "objective": out.objective, "solve_time_s": out.solve_time_s,
+        "note": note, "verdict": verdict,
     }
 
 
@@ -144,27 +259,30 @@ def solve_rendezvous(
 
     Args:
         scenario: an :class:`intercept.Scenario`. Its swivel rule "cw"/"ccw" constrains the base
-            joint's direction; "any" solves both directions (for a vertical base) and keeps the
-            earlier catch.
+            joint's direction, its branch rule the IK branches ("start": the start
+            configuration's flags; analytic-IK arms only).
         formulation: "endpoint" (catch time and joint target, trapezoid reach bounds; exact for
             the trapezoid law, rest start only) or "trajectory" (multiple shooting, ``N``
             intervals, piecewise-constant accelerations; accepts a start velocity).
         solver: back-end name, see :func:`intercept.optim.available_solvers`.
-        warm_start: "search" (start from ``plan(scenario, method="improved")``'s catch) or
-            "cold" (start from the branch IK on a coarse grid of 9 window points, at the
-            interpolated first late-to-admissible change; no search).
-        N: number of intervals of the trajectory formulation (>= 2; ignored by "endpoint").
+        warm_start: "search" (start from ``plan(scenario, method="improved")``'s catch, on its
+            curve) or "cold" (starts on the :data:`COLD_STARTS` best curves of a coarse table of
+            the window; no search). A search that finds nothing falls back to the cold starts.
+        N: number of intervals of the trajectory formulation (2..:data:`MAX_N`; ignored by "endpoint").
         match_belt_velocity: trajectory only: the tool ends moving with the belt instead of at rest.
 
     Returns:
         An :class:`NLPResult`, also when there is no catch (``success=False``, status INFEASIBLE)
         or the solver fails (status FAILED / MAX_ITERATIONS, last iterate in ``last_iterate``).
+        The NLP is built once per robot geometry, formulation, back end and ``N`` and reused
+        (``details["built"]`` says whether this call built it, ``details["build_time_s"]``).
 
     Raises:
         InvalidInput: not a Scenario, bad ``N``, ``match_belt_velocity`` with "endpoint", or a
             start velocity with "endpoint".
         UnknownName: unknown formulation or warm start.
         SolverNotFound: unknown or unavailable solver.
+        KeyboardInterrupt: Ctrl-C during a solve (never an answer from an interrupted solver).
     """
     from intercept.models.scenario import Scenario
 
@@ -174,8 +292,8 @@ def solve_rendezvous(
         raise UnknownName("formulation", str(formulation), FORMULATIONS)
     if warm_start not in WARM_STARTS:
         raise UnknownName("warm start", str(warm_start), WARM_STARTS)
-    if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 2:
-        raise InvalidInput(f"N = {N!r} must be an integer >= 2 (number of trajectory intervals)")
+    if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or not 2 <= N <= MAX_N:
+        raise InvalidInput(f"N = {N!r} must be an integer from 2 to {MAX_N} (number of trajectory intervals)")
     if not isinstance(match_belt_velocity, (bool, np.bool_)):
         raise InvalidInput(f"match_belt_velocity must be True or False, got {match_belt_velocity!r}")
     if match_belt_velocity and formulation != "trajectory":
@@ -185,7 +303,7 @@ def solve_rendezvous(
     backend = get_backend(solver)
     N = int(N)
 
-    problem = RendezvousProblem.from_scenario(scenario, "any")
+    problem = RendezvousProblem.from_scenario(scenario, scenario.swivel)
     common = dict(formulation=formulation, solver=backend.name)
     if problem.window_empty:
         return NLPResult(
@@ -197,21 +315,35 @@ def solve_rendezvous(
             **common,
         )
 
-    runs = [_one_direction(scenario, d, formulation, backend, warm_start, N, match_belt_velocity) for d in _directions(scenario)]
+    t_ws = time.perf_counter()
+    starts, evaluations = _search_start(scenario) if warm_start == "search" else ([], 0)
+    if not starts:
+        cold, ev = _cold_starts(scenario, problem)
+        starts, evaluations = cold, evaluations + ev
+    warm_time = time.perf_counter() - t_ws
+
+    t0 = time.perf_counter()
+    built, fresh = built_nlp(scenario.robot, formulation, backend, N, match_belt_velocity)
+    runs = [_solve_start(scenario, problem, built, backend, st, match_belt_velocity) for st in starts]
+    solve_time = time.perf_counter() - t0
     solved = [r for r in runs if r["status"] is NLPStatus.SOLVED]
-    per_direction = {
-        r["direction"]: {k: r[k] for k in ("status", "return_status", "iterations", "T", "s", "violation", "warm_start", "solve_time_s")}
-        for r in runs
-    }
+    from intercept.models.analytic_ik import branch_name
+
     details = {
         "N": N if formulation == "trajectory" else None,
-        "directions": per_direction,
-        "warm_start_time_s": sum(r["warm_start_time_s"] for r in runs),
+        "starts": [
+            {"direction": r["direction"], "branch": None if r["label"] is None else branch_name(r["label"]),
+             "warm_start": r["warm_start"], **{k: r[k] for k in ("status", "return_status", "iterations", "T", "s", "violation", "solve_time_s", "note")}}
+            for r in runs
+        ],
+        "evaluations": evaluations,
+        "warm_start_time_s": warm_time,
+        "built": fresh,
+        "build_time_s": built.build_time_s if fresh else 0.0,
         "timing_model": "trapezoid (acceleration-limited)" if formulation == "endpoint" else "piecewise-constant acceleration",
         "match_belt_velocity": bool(match_belt_velocity),
     }
     iterations = sum(r["iterations"] for r in runs)
-    solve_time = sum(r["solve_time_s"] for r in runs)
     jerk_note = ""
     if scenario.timing == "ruckig" and scenario.robot.j_max is not None:
         jerk_note = " (jerk limits are not modelled by the NLP)"
@@ -221,19 +353,21 @@ def solve_rendezvous(
         others = [r for r in runs if r is not best and r["status"] is not NLPStatus.SOLVED and r["status"] is not NLPStatus.INFEASIBLE]
         msg = f"{backend.name} solved the {formulation} NLP: catch at s = {best['s']:.4f} m, T = {best['T']:.4f} s"
         if len(runs) > 1:
-            msg += f" (best of swivel {', '.join(r['direction'] for r in runs)})"
+            msg += f" (best of {len(runs)} starts)"
         if others:
-            msg += f"; swivel {others[0]['direction']} did not converge ({others[0]['return_status']}), so the answer may not be the earliest"
+            msg += f"; {len(others)} other start(s) did not converge ({others[0]['return_status']}), so the answer may not be the earliest"
         traj = best["trajectory"]
         if traj is not None:
             traj = {k: _freeze(v) for k, v in traj.items()}
+        verdict = best["verdict"]
         return NLPResult(
             success=True, status=NLPStatus.SOLVED, return_status=best["return_status"], iterations=iterations,
             catch_time=best["T"], s=best["s"], q_f=_freeze(best["q_f"]),
-            swivel=_swivel_used(scenario, best["q_f"]), objective=best["objective"], solve_time_s=solve_time,
+            swivel=verdict["swivel"], objective=best["objective"], solve_time_s=solve_time,
             warm_start=best["warm_start"], constraint_violation=best["violation"], trajectory=traj,
             message=msg + jerk_note, last_iterate={"T": best["T"], "s": best["s"], "q_f": _freeze(best["q_f"])},
-            details=details, **common,
+            details=details, robot_arrival=verdict["robot_arrival"], branch=verdict["branch"],
+            pose_error=verdict["pose_error"], **common,
         )
 
     if all(r["status"] is NLPStatus.INFEASIBLE for r in runs):
@@ -247,7 +381,7 @@ def solve_rendezvous(
     last = runs[0]
     return NLPResult(
         success=False, status=status, return_status=";".join(r["return_status"] for r in runs), iterations=iterations,
-        catch_time=None, s=None, q_f=None, swivel=last["direction"], objective=None, solve_time_s=solve_time,
+        catch_time=None, s=None, q_f=None, swivel=scenario.swivel, objective=None, solve_time_s=solve_time,
         warm_start=last["warm_start"], constraint_violation=min(r["violation"] for r in runs), trajectory=None,
         message=msg + jerk_note,
         last_iterate={"T": last["T"], "s": last["s"], "q_f": _freeze(last["q_f"]), "trajectory": last["trajectory"]},

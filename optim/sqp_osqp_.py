@@ -23,8 +23,8 @@ import time
 
 import numpy as np
 
-from .casadi_backend import CasadiNlpsolBackend
-from .problem import TranscribedNLP
+from .casadi_backend import Built, CasadiNlpsolBackend, guarded
+from .problem import NLPInstance, TranscribedNLP
 from .result import BackendOutput, NLPStatus
 
 __all__ = ["SqpOsqpBackend", "BACKEND", "PHASE1_TOL"]
@@ -86,34 +86,40 @@ class SqpOsqpBackend(CasadiNlpsolBackend):
             return NLPStatus.MAX_ITERATIONS
         return NLPStatus.FAILED
 
-    def _phase1(self, nlp: TranscribedNLP, x0: np.ndarray):
-        """Minimise the constraint violation from ``x0``.
+    def _phase1_solver(self, built: Built):
+        """The phase-1 problem of ``built.nlp``, built once with it: ``min 0.5 |r|^2`` s.t.
+        ``lbg <= g(x, p) + r <= ubg`` and the (always satisfiable) bounds on ``x``: a smooth
+        problem with consistent linearisations, strongly convex in ``r``."""
+        solver = built.extra.get("phase1")
+        if solver is None:
+            import casadi as ca
 
-        ``min 0.5 |r|^2`` s.t. ``lbg <= g(x) + r <= ubg`` and the (always satisfiable) bounds on
-        ``x``: a smooth problem with consistent linearisations, strongly convex in ``r``.
+            nlp = built.nlp
+            r = ca.SX.sym("r", int(nlp.g.shape[0]))
+            opts = {**self.options(nlp), "max_iter": PHASE1_MAX_ITER}
+            with guarded():
+                solver = ca.nlpsol("phase1", self.plugin, {"x": ca.vertcat(nlp.x, r), "p": nlp.p, "f": 0.5 * ca.sumsqr(r), "g": nlp.g + r}, opts)
+            built.extra["phase1"] = solver
+        return solver
+
+    def _phase1(self, built: Built, inst: NLPInstance):
+        """Minimise the constraint violation of ``inst`` from its ``x0``.
 
         Returns:
             ``(x, violation, iterations, ok)``, with ``violation = |r|_inf`` at the answer.
         """
-        import casadi as ca
-
+        nlp = built.nlp
         ng = int(nlp.g.shape[0])
-        r = ca.SX.sym("r", ng)
-        z = ca.vertcat(nlp.x, r)
-        g_fun = ca.Function("g", [nlp.x], [nlp.g])
-        xc = np.clip(x0, nlp.lbx, nlp.ubx)
-        g0 = np.array(g_fun(xc), dtype=float).ravel()
-        r0 = np.clip(g0, nlp.lbg, nlp.ubg) - g0
-        opts = {**self.options(nlp), "max_iter": PHASE1_MAX_ITER}
-        solver = ca.nlpsol("phase1", self.plugin, {"x": z, "f": 0.5 * ca.sumsqr(r), "g": nlp.g + r}, opts)
-        res = solver(
-            x0=np.concatenate([xc, r0]),
-            lbx=np.concatenate([nlp.lbx, np.full(ng, -np.inf)]),
-            ubx=np.concatenate([nlp.ubx, np.full(ng, np.inf)]),
-            lbg=nlp.lbg,
-            ubg=nlp.ubg,
+        xc = np.clip(inst.x0, inst.lbx, inst.ubx)
+        g0 = nlp.g_value(xc, inst.p)
+        r0 = np.clip(g0, inst.lbg, inst.ubg) - g0
+        big = NLPInstance(
+            x0=np.concatenate([xc, r0]), lbx=np.concatenate([inst.lbx, np.full(ng, -np.inf)]),
+            ubx=np.concatenate([inst.ubx, np.full(ng, np.inf)]), lbg=inst.lbg, ubg=inst.ubg, p=inst.p,
         )
-        stats = solver.stats()
+        res, stats, err = self.run(self._phase1_solver(built), big)
+        if res is None:
+            raise RuntimeError(err)
         zv = np.array(res["x"], dtype=float).ravel()
         nx = nlp.x.shape[0]
         # A convex QP model that offers no descent direction is first-order stationarity of the
@@ -122,14 +128,15 @@ class SqpOsqpBackend(CasadiNlpsolBackend):
         ok = bool(stats.get("success", False)) or "too_small" in status or "too small" in status
         return zv[:nx], float(np.max(np.abs(zv[nx:]), initial=0.0)), int(stats.get("iter_count", 0)), ok
 
-    def solve(self, nlp: TranscribedNLP) -> BackendOutput:
+    def solve(self, built: Built, inst: NLPInstance) -> BackendOutput:
         t0 = time.perf_counter()
-        first = super().solve(nlp)
+        first = super().solve(built, inst)
         if first.status is NLPStatus.SOLVED:
             return first
         iterations = first.iterations
         try:
-            x1, viol, it1, ok1 = self._phase1(nlp, np.array(nlp.x0, dtype=float))
+            with built.lock:
+                x1, viol, it1, ok1 = self._phase1(built, inst)
         except RuntimeError as exc:
             return BackendOutput(first.x, first.objective, first.status, f"{first.return_status}; phase 1 error: {exc}", iterations, time.perf_counter() - t0)
         iterations += it1
@@ -141,8 +148,8 @@ class SqpOsqpBackend(CasadiNlpsolBackend):
             )
         if not ok1:
             return BackendOutput(first.x, first.objective, first.status, f"{first.return_status}; phase 1 did not converge", iterations, time.perf_counter() - t0)
-        restart = TranscribedNLP(**{**nlp.__dict__, "x0": np.clip(x1, nlp.lbx, nlp.ubx)})
-        second = super().solve(restart)
+        restart = NLPInstance(**{**inst.__dict__, "x0": np.clip(x1, inst.lbx, inst.ubx)})
+        second = super().solve(built, restart)
         return BackendOutput(
             second.x, second.objective, second.status,
             f"{second.return_status} (restarted from phase 1 after {first.return_status})",

@@ -350,8 +350,14 @@ def test_fatrop_iteration_limit_is_not_a_solution(monkeypatch):
         opts = base(nlp_)
         return {**opts, "fatrop": {**opts["fatrop"], "max_iter": 3}}
 
+    from intercept.optim import cache
+
     monkeypatch.setattr(BACKEND, "options", short)
-    res = solve_rendezvous(scenario("front-center"), formulation="trajectory", solver="fatrop")
+    cache.clear()  # the built NLPs keep the options they were built with
+    try:
+        res = solve_rendezvous(scenario("front-center"), formulation="trajectory", solver="fatrop")
+    finally:
+        cache.clear()
     assert not res.success and res.status is NLPStatus.MAX_ITERATIONS
     assert res.catch_time is None and "MaxIterExceeded" in res.return_status
 
@@ -361,12 +367,10 @@ def test_fatrop_stage_structure_is_checked():
     import dataclasses
 
     from intercept.optim.fatrop_ import BACKEND
-    from intercept.optim.problem import RendezvousProblem
     from intercept.optim.trajectory import build_trajectory
 
     sc = scenario("front-center")
-    problem = RendezvousProblem.from_scenario(sc, "ccw")
-    tn = build_trajectory(problem, 0.5, sc.q0, N=10)
+    tn = build_trajectory(sc.robot, N=10)
     st = tn.stage_structure
     assert st["N"] == 10 and len(st["nx"]) == len(st["nu"]) == len(st["ng"]) == 11
     assert sum(st["nx"]) + sum(st["nu"]) == tn.x.shape[0]
