@@ -1,19 +1,18 @@
-"""Median solve times of each formulation x back end on the presets, cold and warm (not a test).
+"""Speed and agreement of the NLP back end (not a test).
 
-Run:  python benchmarks/bench_optim.py [--repeat 5] [--random 20]
+Run:  python benchmarks/bench_optim.py [--repeat 20] [--random 400] [--seed 1]
 
-Prints one table of median NLP times (building + solving, warm-start search excluded) in ms, and
-the success rate of each back end over the presets and seeded random variants (belt speed
-0.3-1.2 m/s, detection position moved), counted against the search: a run "agrees" if it
-succeeds with a catch time within 1e-3 s (endpoint) or 1 % (trajectory) of plan()'s.
-
-A second table separates the solver's own work: the median time of the ``nlpsol`` call alone
-(the solver object built once per NLP, outside the timing), which is where the back ends differ
-most (building the CasADi derivative functions costs ~30 ms per trajectory NLP for every back
-end). For sqp-osqp it times the first SQP run only (no phase 1 / restart).
-
-Every back end in ``available_solvers()`` is measured (ipopt, sqp-osqp and, if the CasADi build
-has the plugin, fatrop).
+1. Speed, in units of one ``pinocchio.framesForwardKinematics`` call on the same robot measured in
+   the same run (CPU time, medians; this machine is shared and noisy, ratios hold): per robot,
+   formulation and back end, the first ``plan(method="casadi")`` call (it builds the NLP) and
+   then a whole ``plan(method="casadi")`` call with a new object (``scenario.replace(obj=...)``:
+   the search's warm start and one NLP solve on the built problem), and the NLP's own share.
+   Issue 9's targets: endpoint (fastest back end) <= 4,000 units, trajectory N = 40 (fastest
+   back end) <= 25,000 units.
+2. Agreement on seeded random scenarios (:func:`intercept.models.random_scenarios`: both shipped
+   robots, belts all around them, start poses at joint limits, every swivel and branch rule):
+   the endpoint NLP against the improved search, warm ("search") and cold starts, per back end;
+   every disagreement is printed with its cause (:func:`intercept.verify.disagreement`).
 """
 
 from __future__ import annotations
@@ -21,114 +20,132 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
-from intercept import Scenario, plan, preset_names
-from intercept.optim import available_solvers, solve_rendezvous
+from intercept import InterceptError, Scenario, plan
+from intercept.models import ConveyedObject
+from intercept.models.random_scenarios import random_scenarios
+from intercept.optim import available_solvers
+from intercept.verify import disagreement
 
-FEASIBLE = [p for p in preset_names() if p != "too-fast"]
-
-
-def random_scenarios(n: int, seed: int = 42) -> list[Scenario]:
-    rng = np.random.default_rng(seed)
-    out = []
-    for i in range(n):
-        d = Scenario.preset(FEASIBLE[i % len(FEASIBLE)]).to_dict()
-        d["conveyor"]["speed"] = float(rng.uniform(0.3, 1.2))
-        d["object"]["s_detect"] = float(d["object"]["s_detect"] + rng.uniform(-0.4, 0.2))
-        d["name"] = f"random{i}"
-        out.append(Scenario.from_dict(d))
-    return out
+ROOT = Path(__file__).resolve().parent.parent
+CASES = [
+    ("ur5 front-center", lambda: Scenario.preset("front-center")),
+    ("ur5 rear-center-any-branch", lambda: Scenario.preset("rear-center-any-branch")),
+    ("irb120 irb120-belt", lambda: Scenario.from_file(ROOT / "examples" / "irb120-belt.json")),
+]
+TARGETS = {"endpoint": 4000, "trajectory": 25000}
 
 
-def solver_call_times(sc: Scenario, formulation: str, solver: str, warm_start: str, N: int, repeat: int) -> list[float]:
-    """Times [ms] of the bare ``nlpsol`` call, per swivel direction, the solver built once."""
-    import casadi as ca
+def fk_unit(robot) -> float:
+    """CPU time [s] of one framesForwardKinematics call on ``robot`` (median of 5 batches)."""
+    model, data = robot.model, robot.model.createData()
+    q = pin.neutral(model)
+    ts = []
+    for _ in range(5):
+        t0 = time.process_time()
+        for _ in range(2000):
+            pin.framesForwardKinematics(model, data, q)
+        ts.append((time.process_time() - t0) / 2000)
+    return statistics.median(ts)
 
-    from intercept.optim.backends import get_backend
-    from intercept.optim.endpoint import build_endpoint
-    from intercept.optim.problem import RendezvousProblem
-    from intercept.optim.solve import _cold_guess, _directions, _search_guess  # same guesses as solve_rendezvous
-    from intercept.optim.trajectory import build_trajectory
 
-    backend = get_backend(solver)
-    times = []
-    for direction in _directions(sc):
-        problem = RendezvousProblem.from_scenario(sc, direction)
-        guess = _search_guess(sc, direction) if warm_start == "search" else None
-        guess = guess or _cold_guess(sc, problem, direction) or (problem.T_bounds[0], problem.q0.copy())
-        if formulation == "endpoint":
-            nlp = build_endpoint(problem, *guess)
-        else:
-            nlp = build_trajectory(problem, *guess, N=N)
-        f = ca.nlpsol("bench", backend.plugin, {"x": nlp.x, "f": nlp.f, "g": nlp.g}, backend.options(nlp))
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            f(x0=nlp.x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
-            times.append((time.perf_counter() - t0) * 1e3)
-    return times
+def speed(label, load, formulation, solver, N, repeat) -> dict:
+    from intercept.optim import cache
+
+    cache.clear()
+    sc = load()
+    unit = fk_unit(sc.robot)
+    t0 = time.process_time()
+    first = plan(sc, method="casadi", formulation=formulation, solver=solver, N=N)
+    t_first = time.process_time() - t0
+    rng = np.random.default_rng(0)
+    whole, nlp_only = [], []
+    found = 0
+    for _ in range(repeat):
+        obj = ConveyedObject(sc.obj.s_detect + float(rng.uniform(-0.05, 0.05)), sc.obj.t_detect)
+        nxt = sc.replace(obj=obj)
+        t0 = time.process_time()
+        sol = plan(nxt, method="casadi", formulation=formulation, solver=solver, N=N)
+        whole.append(time.process_time() - t0)
+        nlp_only.append(sol.details.get("nlp_solve_time_s", 0.0))
+        found += sol.found
+    return {"label": label, "formulation": formulation, "solver": solver, "unit": unit, "first": t_first,
+            "built": first.details.get("nlp_built"), "next": statistics.median(whole),
+            "nlp": statistics.median(nlp_only), "found": found, "repeat": repeat}
+
+
+def agreement(count: int, seed: int, solvers, quiet: bool = False) -> dict:
+    """Endpoint NLP vs the improved search on ``count`` seeded random scenarios."""
+    combos = [(s, ws) for s in solvers for ws in ("search", "cold")]
+    stats = {c: {"agree": 0, "both_none": 0, "disagree": []} for c in combos}
+    n = 0
+    for d in random_scenarios(seed, count):
+        try:
+            sc = Scenario.from_dict(d)
+            ref = plan(sc)
+        except InterceptError:  # e.g. a start state that cannot stop within the limits
+            continue
+        n += 1
+        for solver, ws in combos:
+            sol = plan(sc.replace(), method="casadi", solver=solver, warm_start=ws)
+            why = disagreement(ref, sol, name=f"{solver}/{ws}")
+            st = stats[(solver, ws)]
+            if why:
+                st["disagree"].append((d["name"], why))
+            elif ref.found:
+                st["agree"] += 1
+            else:
+                st["both_none"] += 1
+    return {"n": n, "stats": stats}
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--random", type=int, default=20)
-    ap.add_argument("--N", type=int, default=40)
-    ap.add_argument("--quick", action="store_true", help="tiny size (the test suite's run): one preset, N=6, endpoint only")
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=20, help="new objects per speed figure")
+    ap.add_argument("--random", type=int, default=400, help="seeded random scenarios for the agreement table")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--N", type=int, default=40, help="trajectory intervals")
+    ap.add_argument("--quick", action="store_true", help="tiny size (the test suite's run)")
     args = ap.parse_args(argv)
     solvers = available_solvers()
-    global preset_names, FEASIBLE
-    formulations = ("endpoint", "trajectory")
+    cases, formulations = CASES, ("endpoint", "trajectory")
     if args.quick:
-        args.repeat, args.random, args.N = 1, 1, 6
-        FEASIBLE = ["front-center"]
-        preset_names = lambda: ("front-center",)  # noqa: E731
-        formulations = ("endpoint",)
-    print(f"median time [ms] over presets x {args.repeat} repeats (trajectory N={args.N})")
-    print(f"{'formulation':12s} {'solver':10s} {'warm':>10s} {'cold':>10s}")
-    for formulation in formulations:
-        for solver in solvers:
-            row = []
-            for ws in ("search", "cold"):
-                times = []
-                for name in preset_names():
-                    sc = Scenario.preset(name)
-                    for _ in range(args.repeat):
-                        res = solve_rendezvous(sc, formulation=formulation, solver=solver, warm_start=ws, N=args.N)
-                        times.append(res.solve_time_s * 1e3)
-                row.append(statistics.median(times))
-            print(f"{formulation:12s} {solver:10s} {row[0]:10.1f} {row[1]:10.1f}")
+        args.repeat, args.random, args.N = 2, 2, 6
+        cases = CASES[:1]
+    print("median time [FK units] of plan(method='casadi') with a new object, after a first call that builds "
+          f"(trajectory N = {args.N}); CPU time")
+    print(f"{'scenario':28s} {'formulation':11s} {'solver':9s} {'FK unit':>8s} {'first (build)':>14s} "
+          f"{'new object':>12s} {'NLP share':>10s}  target")
+    rows = []
+    for label, load in cases:
+        for formulation in formulations:
+            for solver in solvers:
+                r = speed(label, load, formulation, solver, args.N, args.repeat)
+                rows.append(r)
+                u = r["unit"]
+                target = TARGETS[formulation] if (formulation == "endpoint" or args.N == 40) else None
+                mark = "" if target is None else (f"<= {target} ok" if r["next"] / u <= target else f"> {target}")
+                print(f"{label:28s} {formulation:11s} {solver:9s} {u * 1e6:6.2f}us {r['first'] / u:12.0f} u "
+                      f"{r['next'] / u:10.0f} u {r['nlp'] / u:8.0f} u  {mark}  ({r['found']}/{r['repeat']} found)")
+    print("units: one pinocchio.framesForwardKinematics call on the same robot, this run. 'NLP share': the solve "
+          "on the built problem (wall clock), the rest is the search's warm start and the checks")
 
-    print(f"\nmedian nlpsol call alone [ms] over presets x directions x {args.repeat} repeats (solver built once)")
-    print(f"{'formulation':12s} {'solver':10s} {'warm':>10s} {'cold':>10s}")
-    for formulation in formulations:
-        for solver in solvers:
-            row = []
-            for ws in ("search", "cold"):
-                times = []
-                for name in preset_names():
-                    times += solver_call_times(Scenario.preset(name), formulation, solver, ws, args.N, args.repeat)
-                row.append(statistics.median(times))
-            print(f"{formulation:12s} {solver:10s} {row[0]:10.1f} {row[1]:10.1f}")
-
-    print(f"\nsuccess rate over {len(FEASIBLE)} feasible presets + {args.random} seeded random variants (+ too-fast -> infeasible)")
-    scenarios = [Scenario.preset(p) for p in FEASIBLE] + random_scenarios(args.random)
-    refs = [plan(sc) for sc in scenarios]
-    for formulation in formulations:
-        for solver in solvers:
-            for ws in ("search", "cold"):
-                ok = total = 0
-                for sc, ref in zip(scenarios, refs):
-                    res = solve_rendezvous(sc, formulation=formulation, solver=solver, warm_start=ws, N=args.N)
-                    total += 1
-                    if not ref.found:
-                        ok += (not res.success)
-                        continue
-                    tol = 1e-3 if formulation == "endpoint" else 0.01 * ref.catch_time
-                    ok += bool(res.success and res.catch_time - ref.catch_time < tol and res.catch_time > ref.catch_time - 1e-3)
-                inf = solve_rendezvous(Scenario.preset("too-fast"), formulation=formulation, solver=solver, warm_start=ws, N=args.N)
-                print(f"{formulation:12s} {solver:10s} {ws:6s} agree {ok}/{total}   too-fast: {inf.status.value}")
+    res = agreement(args.random, args.seed, solvers)
+    print(f"\nsuccess rate: endpoint NLP vs the improved search on {res['n']} seeded random scenarios "
+          f"(seed {args.seed}; agree = catch times within 1e-3 s, or neither finds a catch)")
+    print(f"{'solver':9s} {'start':7s} {'agree':>7s} {'both none':>10s} {'disagree':>9s} {'rate':>8s}")
+    for (solver, ws), st in res["stats"].items():
+        ok = st["agree"] + st["both_none"]
+        rate = ok / res["n"] if res["n"] else float("nan")
+        print(f"{solver:9s} {ws:7s} {st['agree']:7d} {st['both_none']:10d} {len(st['disagree']):9d} {100 * rate:7.2f}%")
+    for (solver, ws), st in res["stats"].items():
+        for name, why in st["disagree"]:
+            print(f"  {name}: {why}")
+    return rows
 
 
 if __name__ == "__main__":

@@ -122,10 +122,14 @@ def _compare_rows(scenario, tol):
             for solver in available_solvers():
                 runs.append(("casadi", {"formulation": formulation, "solver": solver}))
     runs.append(("auto", {}))
+    from .verify import disagreement
+
     rows = []
     scenario.arrival_model.table()  # the arrival table, shared by every method (not in their counts)
+    reference = None
     for method, kw in runs:
         sol = plan(scenario.replace(), method=method, tol=tol, **kw)
+        reference = sol if reference is None else reference
         label = method if not kw else f"casadi {kw['formulation']}/{kw['solver']}"
         if method == "auto":
             label = f"auto ({sol.details.get('answered_by')})"
@@ -138,6 +142,7 @@ def _compare_rows(scenario, tol):
             "nlp_iterations": sol.iterations if method == "casadi" or sol.details.get("answered_by") == "casadi" else None,
             "solve_time_s": sol.solve_time_s,
             "detail": sol.details.get("nlp_status") or sol.details.get("search_status") or "",
+            "vs_improved": "" if sol is reference else disagreement(reference, sol, name=label),
         })
     return rows
 
@@ -157,6 +162,13 @@ def _cmd_compare(args) -> int:
         nit = "-" if r["nlp_iterations"] is None else str(r["nlp_iterations"])
         print(f"{r['method']:30s} {r['status']:12s} {_fmt(r['catch_time'], '', 5):>14s} {_fmt(r['s'], '', 4):>9s} "
               f"{r['evaluations']:>9d} {nit:>9s} {1e3 * r['solve_time_s']:>10.1f}")
+    causes = [(r["method"], r["vs_improved"]) for r in rows if r["vs_improved"]]
+    if causes:
+        print("disagreements with the improved search (catch times more than 1e-3 s apart):")
+        for method, why in causes:
+            print(f"  {method}: {why}")
+    else:
+        print("every method agrees with the improved search (catch times within 1e-3 s; trajectory NLP: 1 % of the motion)")
     return 0
 
 

@@ -225,6 +225,9 @@ def _plan_nlp(scenario: Scenario, tol: float, t0: float, *, formulation, solver,
         "return_status": res.return_status,
         "constraint_violation": res.constraint_violation,
         "nlp_solve_time_s": res.solve_time_s,
+        "nlp_built": res.details.get("built"),
+        "nlp_starts": len(res.details.get("starts", ())),
+        "t_now": scenario.t_now,
         "tol": tol,
     }
     if res.trajectory is not None:

@@ -58,7 +58,8 @@ def _structure(nlp: TranscribedNLP) -> dict:
 
 
 class FatropBackend(CasadiNlpsolBackend):
-    """Fatrop with the stage structure given explicitly, tight tolerances and no printing."""
+    """Fatrop with the stage structure given explicitly, tight tolerances, a small initial barrier
+    parameter and no printing."""
 
     name = "fatrop"
     plugin = "fatrop"
@@ -73,6 +74,11 @@ class FatropBackend(CasadiNlpsolBackend):
                 "tol": 1e-10,
                 "constr_viol_tol": 1e-10,
                 "max_iter": 500,
+                # The barrier starts small: the starts are close to the answer (the search's
+                # catch or a tabulated point), so a large initial mu only pulls the iterate away.
+                # Measured on the presets: 7 iterations instead of 14-17 (trajectory, N = 40),
+                # 5 instead of 7-9 (endpoint), the same answers, cold starts too.
+                "mu_init": 1e-6,
             },
         }
 

@@ -42,8 +42,8 @@ VIOLATION_TOL = 1e-6  # largest constraint violation accepted at a "solved" answ
 POSE_TOL = 1e-6  # [m] / [rad]: largest tool pose error of an accepted answer (judged by FK)
 LIMIT_TOL = VIOLATION_TOL  # [rad]: a target this close outside a limit (interior-point bound relaxation) is put on it, then judged by FK
 MAX_N = 400  # trajectory intervals (N = 400 solves in ~2-5 s; beyond, use a finer search instead)
-COLD_GRID = 17  # window points of a cold start's table
-COLD_STARTS = 4  # curves solved from a cold start
+COLD_GRID = 201  # window points of a cold start's table (one vectorised IK call, ~1 ms)
+COLD_STARTS = 6  # curves solved from a cold start
 
 
 def _direction_of(scenario: Any, q_f: np.ndarray) -> str:

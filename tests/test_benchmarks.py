@@ -30,4 +30,4 @@ def test_bench_optim_runs(capsys):
     pytest.importorskip("casadi")
     _load("bench_optim").main(["--quick"])
     out = capsys.readouterr().out
-    assert "median time [ms]" in out and "success rate" in out
+    assert "median time [FK units]" in out and "success rate" in out

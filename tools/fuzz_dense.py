@@ -11,38 +11,10 @@ import json, math, sys, traceback
 import numpy as np
 import intercept
 from intercept import Scenario, plan
-from intercept.models import Robot
-
-ROB = {n: Robot.preset(n) for n in ("ur5", "irb120")}
+from intercept.models.random_scenarios import random_scenario
 
 def gen(rng, k):
-    robot = ["ur5", "irb120"][k % 2]
-    r = ROB[robot]
-    reach = 0.5 if robot == "ur5" else 0.4
-    az = rng.uniform(-math.pi, math.pi)
-    dist = reach * rng.uniform(0.2, 1.5)
-    z = float(rng.uniform(-0.2, 0.4))
-    origin = [dist * math.cos(az), dist * math.sin(az), z]
-    th = az + math.pi / 2 + rng.choice([0, math.pi]) + rng.uniform(-0.8, 0.8)
-    direction = [math.cos(th), math.sin(th), 0.0]
-    lo = float(rng.uniform(-0.8, 0.2))
-    window = [lo, lo + float(rng.uniform(0.05, 1.2))]
-    lo_l = np.maximum(r.q_lower, -2 * math.pi); hi_l = np.minimum(r.q_upper, 2 * math.pi)
-    q0 = rng.uniform(np.maximum(lo_l, -math.pi * 1.5), np.minimum(hi_l, math.pi * 1.5))
-    m = rng.integers(0, 4)
-    for j in rng.choice(6, size=m, replace=False):
-        eps = float(rng.choice([0.0, 1e-6, 0.01, 0.1]))
-        q0[j] = (hi_l[j] - eps) if rng.random() < 0.5 else (lo_l[j] + eps)
-    speed = float(rng.uniform(0.05, 1.5))
-    t_now = float(rng.uniform(0, 0.5))
-    s_detect = float(window[0] - rng.uniform(-0.3, 1.5))
-    d = {"name": f"fz-{k}", "robot": robot, "q0": q0.tolist(), "t_now": t_now,
-         "conveyor": {"origin": origin, "direction": direction, "speed": speed, "window": window,
-                      "grasp_height": float(rng.uniform(0.0, 0.2)), "grasp_yaw": float(rng.uniform(-3.1, 3.1))},
-         "object": {"s_detect": s_detect, "t_detect": 0.0},
-         "swivel": str(rng.choice(["any", "cw", "ccw"])), "branch": str(rng.choice(["any", "start"])),
-         "timing": "trapezoid"}
-    return d
+    return random_scenario(rng, k)
 
 def check(d, N=4000, tol=1e-4, method="improved"):
     sc = Scenario.from_dict(d)
