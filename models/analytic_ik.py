@@ -361,6 +361,15 @@ class AnalyticIK:
     def _labels_of(f: np.ndarray) -> np.ndarray:
         return (4 * (f[:, 0] < 0) + 2 * (f[:, 1] < 0) + (f[:, 2] < 0)).astype(int)
 
+    def labels_within(self, q: np.ndarray, pose: np.ndarray, rel_tol: float = 1e-6) -> frozenset:
+        """Branch labels configuration ``q`` of ``pose`` has within ``rel_tol`` of each flag's
+        scale (:meth:`flag_scales`): one label, or several where ``q`` lies on a singularity
+        within that tolerance (a catch on the edge of a branch, e.g. at a straight wrist)."""
+        f = self.flags(np.asarray(q, dtype=float).reshape(1, 6), pose)[0]
+        scales = self.flag_scales(pose)
+        options = [(0, 1) if abs(v) <= rel_tol * sc else (int(v < 0),) for v, sc in zip(f, scales)]
+        return frozenset(4 * a + 2 * b + c for a in options[0] for b in options[1] for c in options[2])
+
     def start_labels(self, q: np.ndarray, pose: np.ndarray) -> frozenset:
         """Branch labels compatible with configuration ``q`` (of tool pose ``pose``): one label,
         or several where ``q`` sits on a singularity (a flag ~0 allows both sides)."""

@@ -9,10 +9,12 @@ to the start's branch. The earliest valid answer over the starts is the answer.
 * ``warm_start="search"``: one start, at the search's catch on its curve (the earliest
   admissible point of t_r is the earliest admissible point of the curve it lies on, so no other
   curve can catch earlier);
-* ``warm_start="cold"`` (and a search that found nothing): the curves are tabulated on a coarse
-  grid of the window (one vectorised IK call); each curve's first late-to-admissible change gives
-  a start (one regula falsi step), and the :data:`COLD_STARTS` curves that catch earliest on
-  the grid (or are least late) are solved.
+* ``warm_start="cold"`` (and a search that found nothing): the curves are tabulated on a grid
+  of :data:`COLD_GRID` points over the window (one vectorised IK call); each curve's first
+  admissible grid point and the regula falsi point between it and its late neighbour are
+  starts (or, where a curve is never admissible on the grid, its least late point), and the
+  :data:`COLD_STARTS` starts that catch earliest on the grid are solved. An admissible stretch
+  narrower than the grid spacing (~0.5 % of the window) can be missed by a cold start.
 
 Every answer is judged by its own joint target ``q_f``, never by a second IK: the tool pose of
 ``q_f`` (Pinocchio FK) against the grasp pose at the catch point, the joint limits, and the robot's
@@ -102,31 +104,33 @@ def _cold_starts(scenario: Any, problem: RendezvousProblem) -> tuple[list[dict],
                 best[i] = (dur, tgt)
     ranked = []
     for key, points in per_curve.items():
-        pick, prev = None, None
-        least = None
+        label = None if key[0] < 0 else key[0]
+        picks, prev, least = [], None, None
         for i in sorted(points):
             s = float(grid[i])
             late = problem.t_now + points[i][0] - problem.time_of_s(s)
             if least is None or late < least[0]:
                 least = (late, i)
             if late <= 0.0:
+                # the first admissible grid point (a feasible start, from which the NLP slides
+                # back to the curve's earliest catch) ...
+                picks.append((0, s, problem.time_of_s(s), np.array(points[i][1], dtype=float)))
                 if prev is not None and prev[0] == i - 1:
+                    # ... and the regula falsi point between it and the late neighbour before it
                     s_prev, late_prev = float(grid[prev[0]]), prev[1]
                     s_mid = s_prev + (s - s_prev) * late_prev / (late_prev - late)
                     evaluations += 1
                     arr = am.arrival_on(s_mid, key)
                     if arr.reachable:
-                        pick = (0, s_mid, problem.time_of_s(s_mid), np.array(arr.q, dtype=float))
-                if pick is None:
-                    pick = (0, s, problem.time_of_s(s), np.array(points[i][1], dtype=float))
+                        picks.append((0, s_mid, problem.time_of_s(s_mid), np.array(arr.q, dtype=float)))
                 break
             prev = (i, late)
-        if pick is None:
+        if not picks:
             late, i = least
-            pick = (1, late, problem.time_of_s(float(grid[i])), np.array(points[i][1], dtype=float))
-        label = None if key[0] < 0 else key[0]
-        ranked.append((pick[0], pick[1], {"direction": _bounds_direction(scenario, key[1]), "label": label,
-                                          "guess": (pick[2], pick[3]), "source": "cold"}))
+            picks.append((1, late, problem.time_of_s(float(grid[i])), np.array(points[i][1], dtype=float)))
+        for rank, where, T, q in picks:
+            ranked.append((rank, where, {"direction": _bounds_direction(scenario, key[1]), "label": label,
+                                         "guess": (T, q), "source": "cold"}))
     ranked.sort(key=lambda r: (r[0], r[1]))
     starts = [r[2] for r in ranked[:COLD_STARTS]]
     if not starts:  # the belt is unreachable on every allowed curve: start from q0 itself
@@ -178,7 +182,10 @@ def judge(scenario: Any, problem: RendezvousProblem, T: float, q_f: np.ndarray, 
     out["branch"] = branch_name(label)
     if scenario.branch == "start" and label is not None:
         allowed = scenario.arrival_model.start_labels
-        if allowed is not None and label not in allowed:
+        # on the edge of a branch (a flag within 1e-6 of its scale of 0) both sides count, as
+        # for the start configuration itself: the search's pieces end exactly there
+        near = robot.analytic_ik.labels_within(q, scenario.conveyor.grasp_pose(float(s)).homogeneous)
+        if allowed is not None and not (near & allowed):
             out["why"] = f"q_f is on branch {branch_name(label)}, not the start configuration's (branch rule 'start')"
             out["branch_excluded"] = True
             return out

@@ -470,8 +470,9 @@ a gradient-based solver:
 
 Both are solved by `ipopt` (interior point) or `sqp-osqp` (SQP with OSQP for the QPs). These are
 local solvers: started far from the answer they can stop at a later local optimum, or declare the
-problem (locally) infeasible. With `warm_start="cold"` the NLP starts from a coarse grid of IK
-points and never sees the search's answer, so agreement is an independent check;
+problem (locally) infeasible. With `warm_start="cold"` the NLP starts from a grid of IK
+points of every IK branch and swivel direction and never sees the search's answer, so agreement
+is an independent check;
 `warm_start="search"` (the default of `plan(method="casadi")`) starts it at the search's catch and
 polishes it.
 
@@ -587,8 +588,9 @@ def compare(sc, sol, nlp):
 
 For every scenario: the search (`plan`, improved, `tol` = 1e-4 s), and the endpoint NLP three
 ways: ipopt cold, ipopt warm-started at the search's catch, sqp-osqp cold. Times are wall-clock per
-call, CasADi graph building and the warm start (the cold start's nine IK points, the warm start's
-search) included; the scenario's IK table along the belt is built once beforehand and shared.
+call, the start points included (the cold start's 201-point IK table of every curve, the warm
+start's search); each NLP is built once per robot and back end (the first call) and reused, and
+the scenario's arrival table along the belt is built once beforehand and shared.
 """),
     code(r"""
 def relabel_catch(ax, who="search"):
@@ -761,7 +763,7 @@ for r in runs:
 """),
     md(r"""
 The cold ipopt disagreements on the arrival-time curves: the search's catch (star), where the cold
-NLP stopped (cross; for a failed solve, its last iterate in each swivel direction it tried) and
+NLP stopped (cross; for a failed solve, its last iterate from each start it tried) and
 the warm NLP's catch (circle). With a forced swivel direction, the base has to turn the long way
 round on one side of the point below its start: there $t_r$ jumps, or the long turn runs into the
 base joint's limit and the belt is unreachable, and the admissible region falls apart into pieces.
@@ -784,9 +786,9 @@ else:
             ax.plot([cold.s], [cold.catch_time], "X", color="tab:red", ms=12, mec="black", ls="none", zorder=6,
                     label=f"cold NLP ({cold.swivel}): T = {cold.catch_time:.3f} s")
         else:
-            for d, it in cold.details["directions"].items():
+            for it in cold.details["starts"]:
                 ax.plot([it["s"]], [it["T"]], "X", color="tab:red", ms=12, mec="black", ls="none", zorder=6,
-                        label=f"cold NLP stopped ({d}, {it['return_status']})")
+                        label=f"cold NLP stopped ({it['branch']}, {it['return_status']})")
         ax.plot([warm.s], [warm.catch_time], "o", mfc="none", mec="tab:red", mew=2, ms=14, ls="none", zorder=6,
                 label=f"warm NLP: T = {warm.catch_time:.3f} s")
         ax.set_title(f"{sc.name}: swivel {sc.swivel}, belt {sc.conveyor.speed:.2f} m/s\nsearch T = {sol.catch_time:.3f} s at s = {sol.s:+.3f} m", fontsize=10)
@@ -872,8 +874,8 @@ assert all(abs(r["traj_sqp"].catch_time - r["traj"].catch_time) < T_TOL for r in
 
 Wall-clock time per call, one dot per scenario (blue: the search finds a catch, orange: it
 finds none), with the median. The search evaluates $t_r$ (IK and timing law, in numpy) a dozen
-times or so; each NLP call builds its CasADi functions, finds a start point and solves, once per
-swivel direction (twice for `swivel: any`). The dots near 0.05 ms are scenarios whose object has
+times or so; each NLP call finds its start points and solves the NLP built once per robot (the
+first call of each formulation and back end also builds it). The dots near 0.05 ms are scenarios whose object has
 left the window before the robot starts: nothing to solve. The numbers depend on the machine; only
 their ratios mean much.
 """),
