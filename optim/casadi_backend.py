@@ -26,12 +26,17 @@ _fd_file = None
 _fd_seen_interrupt = False
 
 
+_libc: list = []
+
+
 def _flush_c_stdio() -> None:
     """Flush the C library's stdio buffers (solvers print with printf / std::cout)."""
     try:
-        import ctypes
+        if not _libc:
+            import ctypes
 
-        ctypes.CDLL(None).fflush(None)
+            _libc.append(ctypes.CDLL(None))
+        _libc[0].fflush(None)
     except (OSError, AttributeError):
         pass
 
@@ -46,11 +51,14 @@ def _capture_begin() -> None:
             try:
                 sys.stdout.flush()
                 _flush_c_stdio()
-                _fd_file = tempfile.TemporaryFile()
+                if _fd_file is None:
+                    _fd_file = tempfile.TemporaryFile()  # kept and reused: creating one costs ~30 us
+                _fd_file.seek(0)
+                _fd_file.truncate()
                 _fd_saved = os.dup(1)
                 os.dup2(_fd_file.fileno(), 1)
             except (OSError, ValueError, AttributeError):  # no real fds (embedded interpreters)
-                _fd_saved, _fd_file = None, None
+                _fd_saved = None
         _fd_users += 1
 
 
@@ -65,12 +73,12 @@ def _capture_end() -> bool:
             try:
                 os.dup2(_fd_saved, 1)
                 os.close(_fd_saved)
+                size = _fd_file.tell()
                 _fd_file.seek(0)
-                text = _fd_file.read()
-                _fd_file.close()
+                text = _fd_file.read(size) if size else b""
             except OSError:
                 text = b""
-            _fd_saved, _fd_file = None, None
+            _fd_saved = None
             if text:
                 try:
                     sys.stderr.write(text.decode("utf-8", "replace"))
@@ -85,6 +93,24 @@ def _capture_end() -> bool:
         return seen
 
 
+_wake = None  # (reader, writer) socket pair of the SIGINT wake-up fd
+
+
+def _drain(sock) -> bytes:
+    """Everything waiting on the non-blocking socket ``sock``."""
+    out = b""
+    while True:
+        try:
+            chunk = sock.recv(4096)
+        except (BlockingIOError, InterruptedError):
+            return out
+        except OSError:
+            return out
+        if not chunk:
+            return out
+        out += chunk
+
+
 @contextlib.contextmanager
 def guarded():
     """Around a CasADi solver call: the solver's printing goes to stderr, never stdout, and a
@@ -97,15 +123,19 @@ def guarded():
     (written by Python's C-level handler), the second in the captured output. Either way the
     interrupted iterate never reaches the caller. Signals reach the main thread only.
     """
+    global _wake
     wake = None
     previous_fd = -1
     if threading.current_thread() is threading.main_thread():
         try:
-            r, w = socket.socketpair()
-            r.setblocking(False)
-            w.setblocking(False)
-            previous_fd = signal.set_wakeup_fd(w.fileno(), warn_on_full_buffer=False)
-            wake = (r, w)
+            if _wake is None:
+                r, w = socket.socketpair()  # kept and reused (main thread only)
+                r.setblocking(False)
+                w.setblocking(False)
+                _wake = (r, w)
+            _drain(_wake[0])
+            previous_fd = signal.set_wakeup_fd(_wake[1].fileno(), warn_on_full_buffer=False)
+            wake = _wake
         except (ValueError, OSError):  # not the main interpreter, or no sockets
             wake = None
     interrupted = False
@@ -116,18 +146,13 @@ def guarded():
         interrupted = _capture_end()
         if wake is not None:
             signal.set_wakeup_fd(previous_fd)
-            try:
-                data = wake[0].recv(4096)
-            except (BlockingIOError, OSError):
-                data = b""
+            data = _drain(wake[0])
             interrupted = interrupted or signal.SIGINT in data
             if previous_fd != -1 and data:  # pass the signals on to whoever listened before
                 try:
                     os.write(previous_fd, data)
                 except OSError:
                     pass
-            wake[0].close()
-            wake[1].close()
     if interrupted:
         raise KeyboardInterrupt
 
