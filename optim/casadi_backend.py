@@ -240,4 +240,5 @@ class CasadiNlpsolBackend:
             return_status=self.return_status(stats),
             iterations=int(stats.get("iter_count", 0)),
             solve_time_s=elapsed,
+            g=np.array(res["g"], dtype=float).ravel(),
         )

@@ -261,9 +261,10 @@ class TranscribedNLP:
             else:
                 lbg[r], ubg[r] = 0.0, np.inf
 
-    def violation(self, inst: "NLPInstance", x: np.ndarray) -> float:
-        """Largest bound or constraint violation of ``inst`` at ``x`` (max norm, in the constraints' units)."""
-        g = self.g_value(x, inst.p)
+    def violation(self, inst: "NLPInstance", x: np.ndarray, g: np.ndarray | None = None) -> float:
+        """Largest bound or constraint violation of ``inst`` at ``x`` (max norm, in the
+        constraints' units); ``g``: the constraint values at ``x`` if known (else evaluated)."""
+        g = self.g_value(x, inst.p) if g is None or np.size(g) != self.g.shape[0] else np.asarray(g, dtype=float)
         x = np.asarray(x, dtype=float).ravel()
         viol = [
             np.max(np.maximum(inst.lbx - x, 0.0), initial=0.0),

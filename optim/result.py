@@ -32,6 +32,7 @@ class BackendOutput:
         return_status: the solver's own status string.
         iterations: solver iterations.
         solve_time_s: wall-clock time of the solver call [s] (building excluded).
+        g: the constraint values at ``x`` (None when the solver did not return them).
     """
 
     x: np.ndarray
@@ -40,6 +41,7 @@ class BackendOutput:
     return_status: str
     iterations: int
     solve_time_s: float
+    g: np.ndarray | None = None  # constraint values at x, as the solver returned them (None: not known)
 
 
 def _jsonable(v: Any) -> Any:

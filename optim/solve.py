@@ -178,14 +178,14 @@ def judge(scenario: Any, problem: RendezvousProblem, T: float, q_f: np.ndarray, 
     if out["pose_error"] > POSE_TOL:
         out["why"] = f"the tool pose of q_f is {dp:.3g} m / {dr:.3g} rad off the grasp pose at s = {s:.6g} m"
         return out
-    label = _label_of(scenario, s, q)
+    ik = robot.analytic_ik
+    label = None if ik is None else int(ik.labels(q.reshape(1, -1), target.homogeneous)[0])
     out["branch"] = branch_name(label)
     if scenario.branch == "start" and label is not None:
         allowed = scenario.arrival_model.start_labels
         # on the edge of a branch (a flag within 1e-6 of its scale of 0) both sides count, as
         # for the start configuration itself: the search's pieces end exactly there
-        near = robot.analytic_ik.labels_within(q, scenario.conveyor.grasp_pose(float(s)).homogeneous)
-        if allowed is not None and not (near & allowed):
+        if allowed is not None and label not in allowed and not (ik.labels_within(q, target.homogeneous) & allowed):
             out["why"] = f"q_f is on branch {branch_name(label)}, not the start configuration's (branch rule 'start')"
             out["branch_excluded"] = True
             return out
@@ -225,7 +225,7 @@ def _solve_once(scenario, problem, built, backend, start, moving_end, label) -> 
     nlp = built.nlp
     inst = nlp.instance(problem, start["direction"], label, start["guess"])
     out = backend.solve(built, inst)
-    violation = nlp.violation(inst, out.x) if np.all(np.isfinite(out.x)) else math.inf
+    violation = nlp.violation(inst, out.x, out.g) if np.all(np.isfinite(out.x)) else math.inf
     decoded = nlp.decode(out.x, problem.t_now)
     status, note, verdict = out.status, "", None
     if status is NLPStatus.SOLVED:

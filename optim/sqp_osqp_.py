@@ -138,7 +138,7 @@ class SqpOsqpBackend(CasadiNlpsolBackend):
             with built.lock:
                 x1, viol, it1, ok1 = self._phase1(built, inst)
         except RuntimeError as exc:
-            return BackendOutput(first.x, first.objective, first.status, f"{first.return_status}; phase 1 error: {exc}", iterations, time.perf_counter() - t0)
+            return BackendOutput(first.x, first.objective, first.status, f"{first.return_status}; phase 1 error: {exc}", iterations, time.perf_counter() - t0, first.g)
         iterations += it1
         if ok1 and viol > PHASE1_TOL:
             return BackendOutput(
@@ -147,13 +147,13 @@ class SqpOsqpBackend(CasadiNlpsolBackend):
                 iterations, time.perf_counter() - t0,
             )
         if not ok1:
-            return BackendOutput(first.x, first.objective, first.status, f"{first.return_status}; phase 1 did not converge", iterations, time.perf_counter() - t0)
+            return BackendOutput(first.x, first.objective, first.status, f"{first.return_status}; phase 1 did not converge", iterations, time.perf_counter() - t0, first.g)
         restart = NLPInstance(**{**inst.__dict__, "x0": np.clip(x1, inst.lbx, inst.ubx)})
         second = super().solve(built, restart)
         return BackendOutput(
             second.x, second.objective, second.status,
             f"{second.return_status} (restarted from phase 1 after {first.return_status})",
-            iterations + second.iterations, time.perf_counter() - t0,
+            iterations + second.iterations, time.perf_counter() - t0, second.g,
         )
 
 
