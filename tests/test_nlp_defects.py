@@ -242,3 +242,40 @@ def test_solver_output_never_reaches_stdout(capfd):
     assert not res.success
     out, _ = capfd.readouterr()
     assert out == ""
+
+
+# ------------------------------------------------------------------ agreement on random scenarios
+def _random_cases(count: int):
+    from intercept import InterceptError
+    from intercept.models.random_scenarios import random_scenarios
+
+    out = []
+    for d in random_scenarios(2, count):
+        try:
+            sc = Scenario.from_dict(d)
+        except InterceptError:  # a start state that cannot stop within the limits
+            continue
+        out.append(sc)
+    return out
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("warm_start", ["search", "cold"])
+def test_endpoint_nlp_agrees_with_the_search_on_seeded_random_scenarios(solver, warm_start):
+    # both robots, belts all around them, start poses at their limits, every swivel and branch
+    # rule (benchmarks/bench_optim.py runs 1,000 of them); agreement = catch times within 1e-3 s
+    # or neither finds a catch, and every NLP catch is valid by its own q
+    from intercept.verify import disagreement
+
+    cases = _random_cases(60)
+    found = 0
+    for sc in cases:
+        ref = plan(sc)
+        sol = plan(sc.replace(), method="casadi", solver=solver, warm_start=warm_start)
+        assert disagreement(ref, sol) == "", sc.name
+        if sol.found:
+            found += 1
+            t_r = _own_check(sc, sol.catch_time, sol.s, np.array(sol.q))
+            assert sol.robot_arrival == pytest.approx(t_r, abs=1e-9) and t_r <= sol.catch_time + 1e-6
+            assert sol.mode.value == ("waiting" if t_r < sol.catch_time - 1e-4 else "optimal")
+    assert found >= 15  # the set has catches, not only empty windows
