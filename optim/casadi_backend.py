@@ -24,6 +24,7 @@ _fd_users = 0
 _fd_saved: int | None = None
 _fd_file = None
 _fd_seen_interrupt = False
+_SHOW_BYTES = 2000  # captured solver output shown on stderr (CasADi dumps whole QPs when OSQP fails)
 
 
 _libc: list = []
@@ -80,8 +81,10 @@ def _capture_end() -> bool:
                 text = b""
             _fd_saved = None
             if text:
+                shown = text if len(text) <= _SHOW_BYTES else (
+                    text[:_SHOW_BYTES] + f"\n... ({len(text) - _SHOW_BYTES} more bytes of solver output)\n".encode())
                 try:
-                    sys.stderr.write(text.decode("utf-8", "replace"))
+                    sys.stderr.write(shown.decode("utf-8", "replace"))
                     sys.stderr.flush()
                 except (OSError, ValueError):
                     pass
