@@ -18,7 +18,7 @@ from .solution import Mode, PointAssessment, PointMode, Solution, Status
 
 __all__ = ["plan", "assess", "search_window", "METHODS"]
 
-SEARCH_METHODS = ("improved", "bisection")
+SEARCH_METHODS = ("newton", "improved", "bisection")
 METHODS = SEARCH_METHODS + ("casadi", "auto")
 
 
@@ -116,15 +116,19 @@ def _search_pieces(scenario: Scenario, window: tuple[float, float]):
         def t_r(x, key=pc.key):
             return am.arrival_on(x, key).time
 
+        def dt_r(x, key=pc.key):
+            return am.slope_on(x, key)
+
         def edge(side, pc=pc):
-            e, n = am.locate_edge(pc, side, table)
-            return (max(e, lo) if side == "left" else min(e, hi)), n
+            e, n, dur = am.located_edge(pc, side, table)
+            x = max(e, lo) if side == "left" else min(e, hi)
+            return x, n, (t_now + dur if dur is not None and x == e else None)
 
         if pc.island:
             if pc.hi_exact <= lo or pc.lo_exact >= hi:
                 continue
             out.append(SearchPiece(t_r, [], [], max(lo, pc.lo_exact), max(lo, pc.lo_exact), None,
-                                   min(hi, pc.hi_exact), min(hi, pc.hi_exact), None, probe=pc.probe, tag=pc))
+                                   min(hi, pc.hi_exact), min(hi, pc.hi_exact), None, probe=pc.probe, tag=pc, dt_r=dt_r))
             continue
         left_out = sn[pc.left_out] if pc.left_out is not None else -math.inf
         right_out = sn[pc.right_out] if pc.right_out is not None else math.inf
@@ -138,7 +142,7 @@ def _search_pieces(scenario: Scenario, window: tuple[float, float]):
             t_r, sn[a:b], [t_now + v for v in d[a:b]],
             lo if start_known else None, max(lo, left_out), None if start_known else (lambda pc=pc: edge("left", pc)),
             hi if end_known else None, min(hi, right_out), None if end_known else (lambda pc=pc: edge("right", pc)),
-            tag=pc,
+            tag=pc, dt_r=dt_r,
         ))
     return out, table, built
 
@@ -148,7 +152,7 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
     if window is None:
         return _no_solution(method, t0, None, why)
     am = scenario.arrival_model
-    n0 = am.evaluations
+    n0, d0 = am.evaluations, am.derivatives
     pieces, table, built = _search_pieces(scenario, window)
     n1 = am.evaluations
     table_evals = n1 - n0  # 0 when the table was already built
@@ -164,7 +168,7 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
     base_details = {"iterates": [list(p) for p in found.iterates], "iterate_phases": list(found.phases),
                     "pieces": list(found.searched), "tol": tol,
                     "table_evaluations": table_evals, "search_evaluations": search_evals,
-                    "edge_evaluations": found.edge_evaluations}
+                    "edge_evaluations": found.edge_evaluations, "derivative_evaluations": am.derivatives - d0}
     if found.root is None:
         msg = ("t_r > t_o over the whole searched window: the robot cannot catch the object" if found.searched else
                "no IK branch reaches the part of the window the object has still to cross within the joint limits")
@@ -179,7 +183,9 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
         "split": res.split,
         "bracket": res.bracket,
         "bracket_evaluations": res.bracket_evaluations,
+        "crossing_evaluations": res.search.evaluations if res.search is not None else 0,
         "curve": [arr.branch, key[1]],
+        "curve_key": [int(key[0]), key[1]],
         **base_details,
     }
     if res.kind == "waiting":

@@ -413,6 +413,49 @@ class ArrivalModel(TableMixin):
         self._remember(ck, rec)
         return rec
 
+    @property
+    def derivatives(self) -> int:
+        """Derivatives dt_r/ds computed by this thread so far (see :meth:`slope_on`); each
+        reuses the IK of its point (one Jacobian, no IK), counted apart from :attr:`evaluations`."""
+        return getattr(self._evals, "d", 0)
+
+    def slope_on(self, s: float, key: tuple) -> float | None:
+        """dt_r/ds [s/m] at ``s`` [m] on the curve ``key``, or None where it has none (the curve
+        does not reach ``s``, a timing law without a closed form (Ruckig), a joint at rest).
+
+        The grasp pose moves along the belt direction ``d`` at constant rotation, so the joint
+        target moves as ``dq/ds = J(q)^+ [d; 0]`` (the tool Jacobian in the world frame; the
+        pseudo-inverse where the arm is redundant). Under the synchronised trapezoid law
+        ``t_r = t_now + max_j T_j(|q_j - q0_j|)``, so ``dt_r/ds = T_j'(|dq_j|) sign(q_j - q0_j)
+        dq_j/ds`` for the slowest joint j (``T' = 1 / sqrt(a d)`` in the triangle regime,
+        ``1 / v`` when it cruises). The IK record of ``s`` is reused (:meth:`arrival_on` caches
+        it), so the derivative costs one Jacobian.
+        """
+        if not self._trapezoid:
+            return None
+        rec = self.arrival_on(s, key)
+        if not rec.reachable:
+            return None
+        self._evals.d = getattr(self._evals, "d", 0) + 1
+        import pinocchio as pin
+
+        robot = self.robot
+        q = np.asarray(rec.q, dtype=float)
+        J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.tool_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        rhs = np.concatenate([self.conveyor.direction, np.zeros(3)])
+        try:
+            dq = np.linalg.solve(J, rhs) if J.shape[0] == J.shape[1] else np.linalg.lstsq(J, rhs, rcond=None)[0]
+        except np.linalg.LinAlgError:  # exactly singular: no derivative
+            return None
+        d = np.abs(q - self.q0)
+        t = np.where(d < self._v2a, 2.0 * np.sqrt(d / self._a), d / self._v + self._v_over_a)
+        j = int(np.argmax(t))
+        if d[j] == 0.0:
+            return None
+        dT = 1.0 / math.sqrt(self._a[j] * d[j]) if d[j] < self._v2a[j] else 1.0 / self._v[j]
+        out = float(dT * math.copysign(1.0, q[j] - self.q0[j]) * dq[j])
+        return out if math.isfinite(out) else None
+
     def time(self, s: float, swivel: str | None = None) -> float:
         """t_r(s) in [s] on the scenario's clock (``inf`` where unreachable)."""
         return self.arrival(s, swivel).time

@@ -81,6 +81,8 @@ class ArrivalTable:
     raws: dict = field(default_factory=dict)
     pieces: list = field(default_factory=list)
     extra_evaluations: int = 0
+    #: located exact edges: (curve key, first, last, side) -> (edge [m], duration there [s] or None)
+    located: dict = field(default_factory=dict)
 
     def __post_init__(self):
         self.s_list = self.s.tolist()
@@ -630,6 +632,20 @@ class TableMixin:
             else:
                 b = mid
         return a, k
+
+    def located_edge(self, piece: Piece, side: str, table: ArrivalTable) -> tuple[float, int, float | None]:
+        """:meth:`locate_edge` kept in the table: ``(edge [m], evaluations spent by this call,
+        the curve's duration [s] at the edge or None)``. An edge depends on the robot, belt and
+        start state only, like the table, so it is located once and is free for every later
+        object (0 evaluations)."""
+        ck = (piece.key, piece.first, piece.last, side)
+        hit = table.located.get(ck)
+        if hit is not None:
+            return hit[0], 0, hit[1]
+        x, spent = self.locate_edge(piece, side, table)
+        rec = self.arrival_on(x, piece.key)  # the search's last "on" point: a cache hit
+        table.located[ck] = (x, rec.duration if rec.reachable else None)
+        return x, spent, table.located[ck][1]
 
     def locate_edge(self, piece: Piece, side: str, table: ArrivalTable, xtol: float = EDGE_XTOL) -> tuple[float, int]:
         """The exact end of ``piece`` on ``side`` ("left"/"right") to ``xtol`` [m]: the last

@@ -105,11 +105,31 @@ class Evaluator:
     real calls in order; values given by the caller (``seed``) are cached but not listed.
     """
 
-    def __init__(self, t_r: ArrivalTime, c1: float, c2: float):
+    def __init__(self, t_r: ArrivalTime, c1: float, c2: float, slope: Optional[Callable[[float], Optional[float]]] = None):
         self._t_r = t_r
         self.c1, self.c2 = c1, c2
         self._cache: Dict[float, float] = {}
         self.calls: List[Tuple[float, float]] = []
+        self._slope = slope
+        self.derivatives = 0  # calls of the slope callable (dt_r/dx), apart from ``calls``
+
+    def set_slope(self, slope: Optional[Callable[[float], Optional[float]]]) -> None:
+        """Use ``slope`` (x -> dt_r/dx in [s/m], or None where unknown) for :meth:`dg`."""
+        self._slope = slope
+
+    def dg(self, x: float) -> Optional[float]:
+        """``dg/dx = c1 - dt_r/dx`` in [s/m] at x, or None without a slope (counted)."""
+        if self._slope is None:
+            return None
+        self.derivatives += 1
+        raw = self._slope(x)
+        if raw is None:
+            return None
+        try:
+            d = float(raw)
+        except (TypeError, ValueError, OverflowError):
+            raise InvalidInput(f"dt_r({x!r}) returned {_brief(raw)}, not a slope in [s/m]") from None
+        return self.c1 - d if math.isfinite(d) else None
 
     def seed(self, x: float, value: Optional[float]) -> None:
         """Record an already-known ``t_r(x)`` (not counted as an evaluation)."""

@@ -28,13 +28,24 @@ from intercept.exceptions import InvalidInput, UnknownName
 
 from .bisection import ArrivalTime, Evaluator, Refine, check_common, check_real, run_bracket_search
 from .improved import refine_by_chord
+from .newton import run_newton_search
 from .result import CrossingResult, SearchStatus
 
 __all__ = ["first_crossing", "METHODS"]
 
-#: Search methods of the second phase: name -> refinement step (None: plain bisection).
+#: Refinement step of the paper's searches (None: plain bisection).
 _REFINE: "dict[str, Optional[Refine]]" = {"improved": refine_by_chord, "bisection": None}
-METHODS: Tuple[str, ...] = tuple(_REFINE)
+#: Search methods of the second phase: the safeguarded Newton search, Algorithms 4.2 and 4.1.
+METHODS: Tuple[str, ...] = ("newton", "improved", "bisection")
+
+
+def search_phase(ev: Evaluator, a: float, b: float, tol: float, max_iter: int, xtol: float, method: str,
+                 hints=()):
+    """Run ``method`` on the sign-change bracket ``[a, b]`` (a :class:`SearchResult`);
+    ``hints``: known ``(x, t_r)`` of the curve near it (used by ``"newton"``)."""
+    if method == "newton":
+        return run_newton_search(ev, a, b, tol, max_iter, xtol, hints)
+    return run_bracket_search(ev, a, b, tol, max_iter, xtol, method, _REFINE[method])
 
 _INVPHI = (math.sqrt(5.0) - 1.0) / 2.0
 _XTOL = 1e-12  # [m]: bracket width at which the search phase reports BRACKET_COLLAPSED
@@ -125,7 +136,8 @@ def first_crossing(t_r: ArrivalTime, c1: float, c2: float, lo: float, hi: float,
         c2: offset of ``t_o`` in [s].
         lo, hi: the catch window in [m], finite, ``lo < hi``.
         tol: tolerance on ``|t_o - t_r|`` in [s], > 0.
-        method: ``"improved"`` (Algorithm 4.2) or ``"bisection"`` (Algorithm 4.1).
+        method: ``"newton"`` (safeguarded secant steps here: no derivative is given),
+            ``"improved"`` (Algorithm 4.2) or ``"bisection"`` (Algorithm 4.1).
         split_xtol: width in [m] at which the golden-section search for m stops;
             default 1 % of ``hi - lo``.
         max_iter: maximum iterations of the search phase.
@@ -140,7 +152,7 @@ def first_crossing(t_r: ArrivalTime, c1: float, c2: float, lo: float, hi: float,
     c1f, c2f, lof, hif, tolf, n = check_common(t_r, c1, c2, lo, hi, tol, max_iter)
     if c1f <= 0.0:
         raise InvalidInput(f"c1 must be > 0 (1 / belt speed, in [s/m]), got {c1f!r}")
-    if not isinstance(method, str) or method not in _REFINE:
+    if not isinstance(method, str) or method not in METHODS:
         raise UnknownName("method", repr(method) if not isinstance(method, str) else method,
                           METHODS)
     if split_xtol is None:
@@ -168,8 +180,7 @@ def first_crossing(t_r: ArrivalTime, c1: float, c2: float, lo: float, hi: float,
                               bracket_evaluations=n_bracket, search=None,
                               evaluations=len(calls), iterates=calls, method=method)
 
-    search = run_bracket_search(ev, bracket[0], bracket[1], tolf, n, _XTOL, method,
-                                _REFINE[method])
+    search = search_phase(ev, bracket[0], bracket[1], tolf, n, _XTOL, method)
     calls = tuple(ev.calls)
     root = search.root
     return CrossingResult(kind="crossing", root=root,

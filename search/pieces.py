@@ -25,7 +25,7 @@ from .tabulated import dip_cells, first_crossing_tabulated
 
 __all__ = ["Piece", "PiecesResult", "earliest_on_pieces"]
 
-Edge = Callable[[], Tuple[float, int]]  # -> (exact end [m], evaluations spent)
+Edge = Callable[[], tuple]  # -> (exact end [m], evaluations spent[, t_r there [s] or None])
 
 
 @dataclass
@@ -40,10 +40,12 @@ class Piece:
         start: the piece's first point [m] if known, else None (``locate_start`` gives it).
         start_bound: a lower bound [m] of its first point (the node before it, or the window's
             start).
-        locate_start: callable returning ``(exact start [m], evaluations)``; used if ``start`` is None.
+        locate_start: callable returning ``(exact start [m], evaluations)`` or ``(start,
+            evaluations, t_r there [s] or None)``; used if ``start`` is None.
         end, end_bound, locate_end: the same for the last point (``end_bound`` an upper bound).
         probe: a point [m] known to lie on the piece (a piece between two nodes), or None.
         tag: anything identifying the piece for the caller.
+        dt_r: the curve's derivative x [m] -> [s/m] (None where unknown), for ``"newton"``.
     """
 
     t_r: Callable[[float], float]
@@ -57,6 +59,7 @@ class Piece:
     locate_end: Optional[Edge]
     probe: Optional[float] = None
     tag: object = None
+    dt_r: Optional[Callable[[float], Optional[float]]] = None
 
 
 @dataclass(frozen=True)
@@ -117,6 +120,14 @@ def _outlook(p: Piece, c1: float, c2: float):
     return None
 
 
+def _edge(locate: Edge, known: dict) -> Tuple[float, int]:
+    """Call an edge locator; a t_r value it knows at the edge joins ``known`` (free)."""
+    out = locate()
+    if len(out) > 2 and out[2] is not None:
+        known[out[0]] = out[2]
+    return out[0], out[1]
+
+
 def earliest_on_pieces(pieces: Sequence[Piece], c1: float, c2: float, *, tol: float = 1e-4,
                        method: str = "improved") -> PiecesResult:
     """The earliest admissible point (``c1 x + c2 >= t_r(x)``) over ``pieces``.
@@ -125,7 +136,8 @@ def earliest_on_pieces(pieces: Sequence[Piece], c1: float, c2: float, *, tol: fl
         pieces: the curves' pieces inside the searched window (see :class:`Piece`).
         c1, c2: the object line ``t_o(x) = c1 x + c2`` in [s/m] and [s], c1 > 0.
         tol: tolerance on ``|t_o - t_r|`` [s] of a crossing.
-        method: "improved" (Algorithm 4.2) or "bisection" (Algorithm 4.1) for the search phase.
+        method: "newton" (safeguarded Newton with the pieces' ``dt_r``), "improved" (Algorithm
+            4.2) or "bisection" (Algorithm 4.1) for the search phase.
     """
     plans = []
     for p in pieces:
@@ -145,7 +157,7 @@ def earliest_on_pieces(pieces: Sequence[Piece], c1: float, c2: float, *, tol: fl
         nonlocal spent
         if len(xs) < 2 or not xs[-1] > xs[0]:
             return None
-        res = first_crossing_tabulated(p.t_r, c1, c2, xs, values, tol=tol, method=method)
+        res = first_crossing_tabulated(p.t_r, c1, c2, xs, values, tol=tol, method=method, dt_r=p.dt_r)
         spent += res.evaluations
         searched.append((xs[0], xs[-1]))
         iterates.extend(res.iterates)
@@ -155,19 +167,19 @@ def earliest_on_pieces(pieces: Sequence[Piece], c1: float, c2: float, *, tol: fl
     for lb, _, _, p, (_, start_cell, end_cell) in plans:
         if best is not None and lb >= best[0]:
             break
+        known = dict(zip(p.xs, p.values))
         start = p.start
         if start is None:
             if start_cell or not p.xs:
-                start, n = p.locate_start()
+                start, n = _edge(p.locate_start, known)
                 edge_evals += n
             else:
                 start = p.xs[0]
-        known = dict(zip(p.xs, p.values))
         inner = [x for x in (list(p.xs) if p.xs else [p.probe] if p.probe is not None else []) if x >= start]
         if p.end is not None:
             end, pending = p.end, False
         elif not inner or p.probe is not None:
-            end, n = p.locate_end()
+            end, n = _edge(p.locate_end, known)
             edge_evals += n
             pending = False
         else:
@@ -175,10 +187,10 @@ def earliest_on_pieces(pieces: Sequence[Piece], c1: float, c2: float, *, tol: fl
         pts = [start] + [x for x in inner if start < x < end] + ([end] if end > start else [])
         res = search(p, pts, [known.get(x) for x in pts])
         if res is None and pending:
-            e, n = p.locate_end()
+            e, n = _edge(p.locate_end, known)
             edge_evals += n
             if e > end:
-                res = search(p, [end, e], [known.get(end), None])
+                res = search(p, [end, e], [known.get(end), known.get(e)])
         if res is not None and (best is None or res.root < best[0]):
             best = (res.root, res, p)
     total = spent + edge_evals

@@ -54,7 +54,9 @@ class SearchResult:
         iterates: the ``(x, t_r(x))`` pairs evaluated by this call, in evaluation order;
             ``len(iterates) == evaluations``.
         bracket: the final bracket ``(x_i, x_f)`` in [m].
-        method: ``"bisection"`` or ``"improved"``.
+        method: ``"bisection"``, ``"improved"`` or ``"newton"``.
+        derivatives: calls of the derivative dt_r/dx (``"newton"`` only), apart from
+            ``evaluations``.
     """
 
     root: Optional[float]
@@ -65,6 +67,7 @@ class SearchResult:
     iterates: Iterates
     bracket: Tuple[float, float]
     method: str
+    derivatives: int = 0
 
     @property
     def converged(self) -> bool:

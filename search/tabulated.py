@@ -21,11 +21,11 @@ from typing import Callable, List, Optional, Sequence, Tuple
 
 from intercept.exceptions import InvalidInput, UnknownName
 
-from .bisection import Evaluator, check_common, run_bracket_search
-from .bracket import _INVPHI, _REFINE, _XTOL, METHODS
+from .bisection import Evaluator, check_common
+from .bracket import _INVPHI, _XTOL, METHODS, search_phase
 from .result import CrossingResult, SearchStatus
 
-__all__ = ["first_crossing_tabulated", "dip_cells", "golden_until_nonnegative"]
+__all__ = ["first_crossing_tabulated", "dip_cells", "golden_until_nonnegative", "dip_bound"]
 
 
 def dip_cells(xs: Sequence[float], g: Sequence[float], t: Optional[Sequence[float]] = None) -> List[Tuple[int, int]]:
@@ -73,15 +73,42 @@ def dip_cells(xs: Sequence[float], g: Sequence[float], t: Optional[Sequence[floa
     return sorted(set(out))
 
 
+def dip_bound(points: Sequence[Tuple[float, float]]) -> float:
+    """An upper bound of ``max f`` over the span of ``points`` (``(x, f(x))``, x increasing) for
+    the dip model: f unimodal, concave where it increases (t_r falling into its valley), convex
+    where it decreases (t_r increasing concave: the trapezoid time grows like a square root).
+    The maximum m lies between the neighbours of the best probe p_j; the probes p_{j-2}, p_{j-1}
+    lie on the concave rising part, so f(m) is below their secant's extension, which at most
+    reaches its value at p_{j+1} (at p_j when p_j is the last point). ``inf`` when the best
+    probe has fewer than two probes left of it (or their secant falls: outside the model)."""
+    fs = [p[1] for p in points]
+    if not fs or not all(math.isfinite(v) for v in fs):
+        return math.inf
+    j = max(range(len(fs)), key=fs.__getitem__)
+    if j < 2:
+        return math.inf
+    (x0, f0), (x1, f1) = points[j - 2], points[j - 1]
+    slope = (f1 - f0) / (x1 - x0)
+    if slope < 0.0:
+        return math.inf
+    right = points[j + 1][0] if j + 1 < len(points) else points[j][0]  # the best probe is the last: m <= it
+    return max(fs[j], f1 + slope * (right - x1))
+
+
 def golden_until_nonnegative(f: Callable[[float], float], a: float, b: float, xtol: float,
-                             slope: float = math.inf, f_a: Optional[float] = None) -> Tuple[Optional[float], dict]:
+                             slope: float = math.inf, f_a: Optional[float] = None,
+                             f_b: Optional[float] = None) -> Tuple[Optional[float], dict]:
     """Golden-section search for the maximum of ``f`` on ``[a, b]``, stopped at the first probe
-    where ``f >= 0``, when the bracket is narrower than ``xtol``, or when even ``slope`` (a bound
-    of |f'|) cannot lift the best value found above 0 over what is left of the bracket.
+    where ``f >= 0``, when the bracket is narrower than ``xtol``, when even ``slope`` (a bound
+    of |f'|) cannot lift the best value found above 0 over what is left of the bracket, or when
+    under the dip model f cannot reach 0 between the probes (:func:`dip_bound`, with ``f_a`` and
+    ``f_b`` the known end values).
 
     Returns ``(x, probes)``: the earliest probe with ``f(x) >= 0`` (None if none), and every
-    probe's value (``{x: f(x)}``; ``a`` included if ``f_a`` is given)."""
+    probe's value (``{x: f(x)}``; ``a`` and ``b`` included if their values are given)."""
     probes = {} if f_a is None else {a: f_a}
+    if f_b is not None:
+        probes[b] = f_b
     lo, hi = a, b
     c, d = hi - _INVPHI * (hi - lo), lo + _INVPHI * (hi - lo)
     probes[c], probes[d] = f(c), f(d)
@@ -90,6 +117,9 @@ def golden_until_nonnegative(f: Callable[[float], float], a: float, b: float, xt
         if ok:
             return ok[0], probes
         if hi - lo <= xtol or not lo < c < d < hi or max(probes[c], probes[d]) + slope * (hi - lo) < 0.0:
+            return None, probes
+        pts = sorted((x, v) for x, v in probes.items() if math.isfinite(v))
+        if f_a is not None and f_b is not None and len(pts) == len(probes) and dip_bound(pts) < 0.0:
             return None, probes
         if probes[c] >= probes[d]:
             hi, d = d, c
@@ -105,7 +135,7 @@ def _max_g(ev: Evaluator, a: float, b: float, xtol: float):
     """Golden-section search for the maximum of g on [a, b] (g(a) < 0 known), stopped at the
     first admissible probe p: returns ``((q, p), x)`` with q the nearest probe left of p with
     g(q) < 0, or ``(None, argmax)`` if no probe is admissible."""
-    p, probes = golden_until_nonnegative(ev.g, a, b, xtol, f_a=ev.g(a))
+    p, probes = golden_until_nonnegative(ev.g, a, b, xtol, f_a=ev.g(a), f_b=ev.g(b))
     if p is None:
         return None, max(probes, key=probes.get)
     return (max(x for x in probes if x < p), p), p
@@ -114,7 +144,7 @@ def _max_g(ev: Evaluator, a: float, b: float, xtol: float):
 def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float, xs: Sequence[float],
                              values: Sequence[Optional[float]], *, tol: float = 1e-4,
                              method: str = "improved", valley_xtol: float = 1e-7,
-                             max_iter: int = 200) -> CrossingResult:
+                             max_iter: int = 200, dt_r: Optional[Callable[[float], Optional[float]]] = None) -> CrossingResult:
     """Earliest x in ``[xs[0], xs[-1]]`` with ``g(x) = c1 x + c2 - t_r(x) >= 0``.
 
     Args:
@@ -123,8 +153,10 @@ def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float
         xs: increasing belt coordinates [m]; the ends are the interval's bounds.
         values: ``t_r`` at ``xs`` in [s] where known (None: evaluated when needed, counted).
         tol: tolerance on ``|t_o - t_r|`` in [s].
-        method: ``"improved"`` (Algorithm 4.2) or ``"bisection"`` (Algorithm 4.1).
+        method: ``"newton"`` (safeguarded Newton, :mod:`.newton`), ``"improved"`` (Algorithm
+            4.2) or ``"bisection"`` (Algorithm 4.1).
         valley_xtol: resolution [m] of the search for a sub-grid admissible dip.
+        dt_r: derivative of ``t_r`` x [m] -> [s/m] (or None where unknown), for ``"newton"``.
 
     Returns:
         A :class:`CrossingResult`: kind ``"waiting"`` (admissible at ``xs[0]``), ``"crossing"``
@@ -135,12 +167,12 @@ def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float
     c1f, c2f, lof, hif, tolf, n = check_common(t_r, c1, c2, xs[0], xs[-1], tol, max_iter)
     if c1f <= 0.0:
         raise InvalidInput(f"c1 must be > 0 (1 / belt speed, in [s/m]), got {c1f!r}")
-    if not isinstance(method, str) or method not in _REFINE:
+    if not isinstance(method, str) or method not in METHODS:
         raise UnknownName("method", method if isinstance(method, str) else repr(method), METHODS)
     xs = [float(x) for x in xs]
     if any(b <= a for a, b in zip(xs, xs[1:])):
         raise InvalidInput("xs must be strictly increasing")
-    ev = Evaluator(t_r, c1f, c2f)
+    ev = Evaluator(t_r, c1f, c2f, dt_r if method == "newton" else None)
     for x, v in zip(xs, values):
         if v is not None:
             ev.seed(x, float(v))
@@ -176,11 +208,13 @@ def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float
                 bracket, m = _max_g(ev, xs[pre[lo_k]], xs[pre[hi_k]], valley_xtol)
                 if bracket is not None:
                     n_bracket = len(ev.calls)
-                    search = run_bracket_search(ev, bracket[0], bracket[1], tolf, n, _XTOL, method, _REFINE[method])
+                    search = search_phase(ev, bracket[0], bracket[1], tolf, n, _XTOL, method)
                     return result("crossing", search.root, search.status, bracket, n_bracket, search, split=m)
         bracket = (xs[prev], xs[first])
         n_bracket = len(ev.calls)
-        search = run_bracket_search(ev, bracket[0], bracket[1], tolf, n, _XTOL, method, _REFINE[method])
+        # the known nodes next to the bracket, for the first step of "newton"
+        hints = [(xs[i], values[i]) for i in (prev - 1, first + 1) if 0 <= i < len(xs) and values[i] is not None]
+        search = search_phase(ev, bracket[0], bracket[1], tolf, n, _XTOL, method, hints)
         return result("crossing", search.root, search.status, bracket, n_bracket, search)
     # No admissible node: look for a dip narrower than the grid (see dip_cells).
     gk = [ev.g(xs[i]) for i in known]
@@ -192,7 +226,7 @@ def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float
         n_bracket = len(ev.calls)
         if bracket is None:
             continue
-        search = run_bracket_search(ev, bracket[0], bracket[1], tolf, n, _XTOL, method, _REFINE[method])
+        search = search_phase(ev, bracket[0], bracket[1], tolf, n, _XTOL, method)
         return result("crossing", search.root, search.status, bracket, n_bracket, search, split=m)
     return result("none", None, SearchStatus.NO_SIGN_CHANGE, None, n_bracket, split=m)
 

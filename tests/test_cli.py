@@ -125,7 +125,7 @@ def test_bad_scenario_files_exit_2_with_one_line(tmp_path, case):
         (["solve", "--tol", "-1"], "tol = -1.0"),
         (["solve", "--tol", "nan"], "tol = nan"),
         (["solve", "--tol", "abc"], "--tol"),
-        (["solve", "--method", "newton"], "--method"),
+        (["solve", "--method", "brent"], "--method"),
         (["solve", "--timing", "fast"], "--timing"),
         (["solve", "--at", "nan"], "s = nan"),
         (["frobnicate"], "invalid choice"),

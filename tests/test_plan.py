@@ -236,8 +236,8 @@ def test_bad_tolerance(tol):
 
 
 def test_bad_method_and_scenario():
-    with pytest.raises(UnknownName, match="unknown method 'newton'"):
-        plan(preset("front-center"), method="newton")
+    with pytest.raises(UnknownName, match="unknown method 'brent'"):
+        plan(preset("front-center"), method="brent")
     with pytest.raises(InvalidInput, match="needs a Scenario"):
         plan("front-center")  # type: ignore[arg-type]
 

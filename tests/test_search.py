@@ -385,7 +385,7 @@ def test_bad_search_arguments(search, bad: dict, message: str) -> None:
     (dict(c1=0.0), "c1 must be > 0"),
     (dict(c1=-2.0), "c1 must be > 0"),
     (dict(split_xtol=0.0), "split_xtol must be > 0"),
-    (dict(method="newton"), "unknown method 'newton'; known: improved, bisection"),
+    (dict(method="brent"), "unknown method 'brent'; known: newton, improved, bisection"),
     (dict(method=None), "unknown method"),
 ])
 def test_bad_first_crossing_arguments(bad: dict, message: str) -> None:
@@ -399,7 +399,7 @@ def test_bad_first_crossing_arguments(bad: dict, message: str) -> None:
 def test_unknown_method_is_unknown_name() -> None:
     with pytest.raises(UnknownName) as info:
         first_crossing(_T, 2.0, 0.2, 0.0, 1.0, method="Improved")
-    assert info.value.known == ("improved", "bisection")
+    assert info.value.known == ("newton", "improved", "bisection")
 
 
 def test_search_imports_nothing_but_numpy_stdlib_and_exceptions() -> None:

@@ -1,0 +1,147 @@
+"""Safeguarded Newton search for the crossing of ``t_o`` and ``t_r`` on a sign-change bracket.
+
+On a bracket ``[lo, hi]`` with ``g = t_o - t_r`` of opposite signs at the ends, the first point
+is the root of the parabola through the ends and the nearest further known point of the curve
+(the table's neighbouring node; the chord's root without one): their values are known for free.
+Every later point is a Newton step ``x - g(x) / g'(x)`` from the last point, with
+``g' = c1 - dt_r/dx`` from a derivative callable (where there is none, the root of the parabola
+through the bracket's ends and the last point). A step is replaced by the bracket's midpoint when it leaves the bracket or
+when it would not halve the step before last (the safeguard of Numerical Recipes' ``rtsafe``),
+so the bracket shrinks at least like bisection's every other step and the search cannot leave
+it: on a bracket holding one crossing (what the callers hand over) it finds that crossing, never
+a later one. It stops, like Algorithms 4.1 and 4.2, at the first point with ``|g| < tol``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Optional, Sequence
+
+from .bisection import ArrivalTime, Evaluator, _sign, prepare
+from .improved import _interpolate
+from .result import SearchResult, SearchStatus
+
+__all__ = ["newton", "run_newton_search"]
+
+Slope = Callable[[float], Optional[float]]  # x [m] -> dt_r/dx [s/m], or None where unknown
+
+
+def _quadratic_root(pts, lo: float, hi: float) -> Optional[float]:
+    """Root in ``(lo, hi)`` of the parabola through three points ``(x, g)`` (finite, distinct
+    x), or None: the first root of ``g`` the parabola puts inside the bracket."""
+    (x0, g0), (x1, g1), (x2, g2) = pts
+    if len({x0, x1, x2}) < 3:
+        return None
+    f01 = (g1 - g0) / (x1 - x0)
+    f12 = (g2 - g1) / (x2 - x1)
+    f2 = (f12 - f01) / (x2 - x0)
+    # g(x) = g0 + f01 (x - x0) + f2 (x - x0)(x - x1) = A t^2 + B t + g0 with t = x - x0
+    A, B = f2, f01 - f2 * (x1 - x0)
+    roots = []
+    if abs(A) * (hi - lo) <= 1e-12 * abs(B):
+        if B != 0.0:
+            roots.append(-g0 / B)
+    else:
+        disc = B * B - 4.0 * A * g0
+        if disc < 0.0:
+            return None
+        r = math.sqrt(disc)
+        q = -0.5 * (B + math.copysign(r, B))  # the stable form of the two roots
+        roots += [q / A] + ([g0 / q] if q != 0.0 else [])
+    inside = sorted(x0 + t for t in roots if lo < x0 + t < hi)
+    return inside[0] if inside else None
+
+
+def run_newton_search(ev: Evaluator, lo: float, hi: float, tol: float, max_iter: int, xtol: float,
+                      hints: Sequence[tuple] = ()) -> SearchResult:
+    """The safeguarded Newton loop on ``[lo, hi]`` (see the module docstring). ``hints``:
+    further known points ``(x, t_r(x))`` of the same curve near the bracket (the table's
+    neighbouring nodes): the first step is the root of the parabola through the bracket's ends
+    and the nearest of them, free information, instead of the chord's."""
+    start, d_start = len(ev.calls), ev.derivatives
+    g_lo, g_hi = ev.g(lo), ev.g(hi)
+    iterations = 0
+
+    def done(status: SearchStatus, root: Optional[float], residual: Optional[float]) -> SearchResult:
+        calls = tuple(ev.calls[start:])
+        return SearchResult(root=root, residual=residual, evaluations=len(calls), iterations=iterations,
+                            status=status, iterates=calls, bracket=(lo, hi), method="newton",
+                            derivatives=ev.derivatives - d_start)
+
+    if abs(g_lo) < tol:
+        return done(SearchStatus.CONVERGED, lo, g_lo)
+    if abs(g_hi) < tol:
+        return done(SearchStatus.CONVERGED, hi, g_hi)
+    if _sign(g_lo) == _sign(g_hi):
+        return done(SearchStatus.NO_SIGN_CHANGE, None, None)
+
+    def unfinished(status: SearchStatus) -> SearchResult:
+        root, residual = (lo, g_lo) if g_lo > 0.0 else (hi, g_hi)
+        return done(status, root, residual)
+
+    x = _interpolate(lo, hi, g_lo, g_hi)
+    if math.isfinite(g_lo) and math.isfinite(g_hi):
+        near = sorted(((min(abs(hx - lo), abs(hx - hi)), hx, ev.c1 * hx + ev.c2 - ht) for hx, ht in hints
+                       if ht is not None and math.isfinite(ht) and not lo <= hx <= hi), key=lambda h: h[0])
+        if near:
+            q = _quadratic_root([(lo, g_lo), (hi, g_hi), (near[0][1], near[0][2])], lo, hi)
+            if q is not None:
+                x = q
+    step_old = step = hi - lo  # |last step| and |the one before|, for the safeguard
+    last: Optional[tuple] = None  # the previous point (x, g) for a secant
+    while True:
+        if hi - lo <= xtol or not lo < x < hi:
+            return unfinished(SearchStatus.BRACKET_COLLAPSED)
+        if iterations >= max_iter:
+            return unfinished(SearchStatus.MAX_ITERATIONS)
+        iterations += 1
+        g_x = ev.g(x)
+        if abs(g_x) < tol:
+            return done(SearchStatus.CONVERGED, x, g_x)
+        if _sign(g_x) == _sign(g_lo):
+            lo, g_lo = x, g_x
+        else:
+            hi, g_hi = x, g_x
+        dg = ev.dg(x) if math.isfinite(g_x) else None
+        cand = None
+        if dg is not None and dg != 0.0 and math.isfinite(dg):
+            cand = x - g_x / dg
+        elif math.isfinite(g_x) and math.isfinite(g_lo) and math.isfinite(g_hi):
+            # no derivative: the parabola through the bracket's ends and x (Muller's step)
+            cand = _quadratic_root([(lo, g_lo), (x, g_x), (hi, g_hi)] if lo < x < hi else [(lo, g_lo), (hi, g_hi), (x, g_x)], lo, hi)
+            if cand is None and last is not None and math.isfinite(last[1]) and last[1] != g_x:
+                cand = x - g_x * (x - last[0]) / (g_x - last[1])  # secant
+        last = (x, g_x)
+        mid = lo + 0.5 * (hi - lo)
+        # rtsafe's safeguard: inside the bracket, and at most half the step before last
+        if cand is not None and (not lo < cand < hi or abs(cand - x) > 0.5 * step_old):
+            cand = None
+        if cand is None:
+            cand = mid
+        step_old, step = step, abs(cand - x)
+        x = cand
+
+
+def newton(t_r: ArrivalTime, c1: float, c2: float, lo: float, hi: float, *, dt_r: Optional[Slope] = None,
+           tol: float = 1e-4, t_r_lo: Optional[float] = None, t_r_hi: Optional[float] = None,
+           max_iter: int = 200, xtol: float = 1e-12) -> SearchResult:
+    """Safeguarded Newton search for ``t_o(x) = t_r(x)`` on ``[lo, hi]``.
+
+    Args:
+        t_r: robot arrival time x [m] -> [s]; ``+inf`` where unreachable.
+        dt_r: its derivative x [m] -> [s/m] (None, or returning None: secant steps instead).
+            Derivatives are counted in the result's ``derivatives``, apart from ``evaluations``.
+        c1, c2, lo, hi, tol, t_r_lo, t_r_hi, max_iter, xtol: as for :func:`bisection`.
+
+    Returns:
+        A :class:`SearchResult` (``method="newton"``); ``NO_SIGN_CHANGE`` if g has the same sign
+        at both ends.
+    """
+    ev, lof, hif, tolf, n, xtolf = prepare(t_r, c1, c2, lo, hi, tol, t_r_lo, t_r_hi, max_iter, xtol)
+    if dt_r is not None:
+        if not callable(dt_r):
+            from intercept.exceptions import InvalidInput
+
+            raise InvalidInput(f"dt_r must be a callable x [m] -> dt_r/dx [s/m] or None, got {dt_r!r}")
+        ev.set_slope(dt_r)
+    return run_newton_search(ev, lof, hif, tolf, n, xtolf)
