@@ -5,7 +5,6 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
-import socket
 import sys
 import tempfile
 import threading
@@ -19,144 +18,168 @@ from .result import BackendOutput, NLPStatus
 __all__ = ["CasadiNlpsolBackend", "Built", "guarded"]
 
 
-_fd_lock = threading.Lock()
-_fd_users = 0
-_fd_saved: int | None = None
-_fd_file = None
-_fd_seen_interrupt = False
 _SHOW_BYTES = 2000  # captured solver output shown on stderr (CasADi dumps whole QPs when OSQP fails)
 
 
-_libc: list = []
+class _Capture:
+    """File descriptor 1 pointed at a temporary file while any solve runs, reference-counted
+    across threads (meanwhile the whole process's fd 1 is captured). No Python-level
+    redirection reaches what the solvers' C and C++ code prints (std::cout, printf)."""
 
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.users = 0
+        self.saved: int | None = None
+        self.file = None  # kept and reused: creating one costs ~30 us
+        self.libc = None
 
-def _flush_c_stdio() -> None:
-    """Flush the C library's stdio buffers (solvers print with printf / std::cout)."""
-    try:
-        if not _libc:
-            import ctypes
-
-            _libc.append(ctypes.CDLL(None))
-        _libc[0].fflush(None)
-    except (OSError, AttributeError):
-        pass
-
-
-def _capture_begin() -> None:
-    """Point file descriptor 1 at a temporary file while any solve runs (reference-counted
-    across threads: the whole process's fd 1 is captured meanwhile). No Python-level
-    redirection reaches what the solvers' C and C++ code prints."""
-    global _fd_users, _fd_saved, _fd_file
-    with _fd_lock:
-        if _fd_users == 0:
-            try:
-                sys.stdout.flush()
-                _flush_c_stdio()
-                if _fd_file is None:
-                    _fd_file = tempfile.TemporaryFile()  # kept and reused: creating one costs ~30 us
-                _fd_file.seek(0)
-                _fd_file.truncate()
-                _fd_saved = os.dup(1)
-                os.dup2(_fd_file.fileno(), 1)
-            except (OSError, ValueError, AttributeError):  # no real fds (embedded interpreters)
-                _fd_saved = None
-        _fd_users += 1
-
-
-def _capture_end() -> bool:
-    """Undo :func:`_capture_begin`; the captured text goes to stderr. True if a solver printed
-    that it was interrupted (OSQP's own SIGINT listener consumes the signal and says so)."""
-    global _fd_users, _fd_saved, _fd_file, _fd_seen_interrupt
-    with _fd_lock:
-        _fd_users -= 1
-        if _fd_users == 0 and _fd_saved is not None:
-            _flush_c_stdio()
-            try:
-                os.dup2(_fd_saved, 1)
-                os.close(_fd_saved)
-                size = _fd_file.tell()
-                _fd_file.seek(0)
-                text = _fd_file.read(size) if size else b""
-            except OSError:
-                text = b""
-            _fd_saved = None
-            if text:
-                shown = text if len(text) <= _SHOW_BYTES else (
-                    text[:_SHOW_BYTES] + f"\n... ({len(text) - _SHOW_BYTES} more bytes of solver output)\n".encode())
-                try:
-                    sys.stderr.write(shown.decode("utf-8", "replace"))
-                    sys.stderr.flush()
-                except (OSError, ValueError):
-                    pass
-                if b"interrupted" in text.lower():
-                    _fd_seen_interrupt = True
-        seen = _fd_seen_interrupt
-        if _fd_users == 0:
-            _fd_seen_interrupt = False
-        return seen
-
-
-_wake = None  # (reader, writer) socket pair of the SIGINT wake-up fd
-
-
-def _drain(sock) -> bytes:
-    """Everything waiting on the non-blocking socket ``sock``."""
-    out = b""
-    while True:
+    def flush_c(self) -> None:
         try:
-            chunk = sock.recv(4096)
-        except (BlockingIOError, InterruptedError):
-            return out
+            if self.libc is None:
+                import ctypes
+
+                self.libc = ctypes.CDLL(None)
+            self.libc.fflush(None)
+        except (OSError, AttributeError):
+            pass
+
+    def begin(self) -> int:
+        """Start capturing (or join a capture); returns the captured size so far."""
+        with self.lock:
+            if self.users == 0:
+                try:
+                    sys.stdout.flush()
+                    self.flush_c()
+                    if self.file is None:
+                        self.file = tempfile.TemporaryFile()
+                    self.file.truncate(0)
+                    saved = os.dup(1)
+                    try:
+                        os.dup2(self.file.fileno(), 1)
+                    except OSError:
+                        os.close(saved)
+                        raise
+                    self.saved = saved
+                except (OSError, ValueError, AttributeError):  # no real fds (embedded interpreters)
+                    self.saved = None
+            self.users += 1
+            return self._size()
+
+    def _size(self) -> int:
+        try:
+            return os.fstat(self.file.fileno()).st_size if self.saved is not None else 0
         except OSError:
-            return out
-        if not chunk:
-            return out
-        out += chunk
+            return 0
+
+    def end(self, since: int) -> bool:
+        """Leave the capture; the last user restores fd 1 and copies (at most ``_SHOW_BYTES`` of)
+        the captured text to stderr. True if a solver printed, while this user was in, that it
+        was interrupted (OSQP's own SIGINT listener consumes the signal and says so)."""
+        with self.lock:
+            interrupted = False
+            if self.saved is not None:
+                self.flush_c()
+                try:  # pread: the file offset is shared with fd 1, which other threads may still write
+                    new = os.pread(self.file.fileno(), max(self._size() - since, 0), since)
+                except OSError:
+                    new = b""
+                interrupted = b"interrupted" in new.lower()
+            self.users -= 1
+            if self.users == 0 and self.saved is not None:
+                try:
+                    text = os.pread(self.file.fileno(), self._size(), 0)
+                except OSError:
+                    text = b""
+                try:
+                    os.dup2(self.saved, 1)
+                finally:
+                    os.close(self.saved)
+                    self.saved = None
+                if text:
+                    shown = text if len(text) <= _SHOW_BYTES else (
+                        text[:_SHOW_BYTES] + f"\n... ({len(text) - _SHOW_BYTES} more bytes of solver output)\n".encode())
+                    try:
+                        sys.stderr.write(shown.decode("utf-8", "replace"))
+                        sys.stderr.flush()
+                    except (OSError, ValueError):
+                        pass
+            return interrupted
+
+
+_capture = _Capture()
+
+
+class _Guard:
+    """What :func:`guarded` yields: ``with guard.solving(): ...`` marks the solver call itself,
+    the only place where a Ctrl-C raises at once (so that CasADi stops the solver)."""
+
+    def __init__(self):
+        self.in_call = False
+        self.hit = False
+
+    def handler(self, signum, frame):
+        self.hit = True
+        if self.in_call:
+            raise KeyboardInterrupt
+
+    @contextlib.contextmanager
+    def solving(self):
+        self.in_call = True
+        try:
+            yield
+        finally:
+            self.in_call = False
 
 
 @contextlib.contextmanager
 def guarded():
     """Around a CasADi solver call: the solver's printing goes to stderr, never stdout, and a
-    Ctrl-C (SIGINT) during the call is raised as ``KeyboardInterrupt`` when it returns.
+    Ctrl-C (SIGINT) during the call is raised as ``KeyboardInterrupt`` once the guard has put
+    everything back::
 
-    Two ways a Ctrl-C is swallowed inside a solve: CasADi polls ``PyErr_CheckSignals`` and stops
-    the solver early (Ipopt then reports "User_Requested_Stop"); OSQP installs its own SIGINT
-    listener for each QP, prints "Solver interrupted" and returns, and sqpmethod carries on and
-    may report success on a wrong iterate. The first is seen through :func:`signal.set_wakeup_fd`
-    (written by Python's C-level handler), the second in the captured output. Either way the
-    interrupted iterate never reaches the caller. Signals reach the main thread only.
+        with guarded() as guard:
+            with guard.solving():
+                res = solver(...)
+            x = np.array(res["x"])  # a Ctrl-C here is recorded and raised on leaving
+
+    Two ways a Ctrl-C is swallowed inside a solve: CasADi calls ``PyErr_CheckSignals``, catches
+    the KeyboardInterrupt it raises and stops the solver early (Ipopt then reports
+    "User_Requested_Stop"); OSQP installs its own SIGINT listener for each QP, prints "Solver
+    interrupted" and returns, and sqpmethod carries on and may report success on a wrong
+    iterate. The first is seen by the guard's own SIGINT handler (main thread: the only one
+    Python runs signal handlers in), the second in the captured output (from a worker thread,
+    the main thread is interrupted with ``_thread.interrupt_main``). Outside ``solving()`` the
+    handler only records the signal, so the guard's own bookkeeping cannot be cut short.
     """
-    global _wake
-    wake = None
-    previous_fd = -1
-    if threading.current_thread() is threading.main_thread():
+    guard = _Guard()
+    previous = None
+    main = threading.current_thread() is threading.main_thread()
+    if main:
         try:
-            if _wake is None:
-                r, w = socket.socketpair()  # kept and reused (main thread only)
-                r.setblocking(False)
-                w.setblocking(False)
-                _wake = (r, w)
-            _drain(_wake[0])
-            previous_fd = signal.set_wakeup_fd(_wake[1].fileno(), warn_on_full_buffer=False)
-            wake = _wake
-        except (ValueError, OSError):  # not the main interpreter, or no sockets
-            wake = None
-    interrupted = False
-    _capture_begin()
+            previous = signal.signal(signal.SIGINT, guard.handler)
+        except ValueError:  # not the main interpreter
+            main = False
+    since = None
     try:
-        yield
+        since = _capture.begin()
+        try:
+            yield guard
+        except SystemError as exc:  # a KeyboardInterrupt inside a C extension's conversion
+            if isinstance(exc.__cause__, KeyboardInterrupt) or isinstance(exc.__context__, KeyboardInterrupt):
+                raise KeyboardInterrupt from None
+            raise
     finally:
-        interrupted = _capture_end()
-        if wake is not None:
-            signal.set_wakeup_fd(previous_fd)
-            data = _drain(wake[0])
-            interrupted = interrupted or signal.SIGINT in data
-            if previous_fd != -1 and data:  # pass the signals on to whoever listened before
-                try:
-                    os.write(previous_fd, data)
-                except OSError:
-                    pass
-    if interrupted:
+        guard.in_call = False
+        printed = _capture.end(since) if since is not None else False
+        if main:
+            signal.signal(signal.SIGINT, previous)
+    if printed:
+        if main:
+            raise KeyboardInterrupt
+        import _thread
+
+        _thread.interrupt_main()
+    if guard.hit:
         raise KeyboardInterrupt
 
 
@@ -207,25 +230,30 @@ class CasadiNlpsolBackend:
         import casadi as ca
 
         t0 = time.perf_counter()
-        with guarded():
-            solver = ca.nlpsol(f"{nlp.formulation}_" + self.name.replace("-", "_"), self.plugin,
-                               {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": nlp.g}, self.options(nlp))
+        with guarded() as guard:
+            with guard.solving():
+                solver = ca.nlpsol(f"{nlp.formulation}_" + self.name.replace("-", "_"), self.plugin,
+                                   {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": nlp.g}, self.options(nlp))
         return Built(nlp, solver, time.perf_counter() - t0)
 
     def run(self, solver, inst: NLPInstance, x0: np.ndarray | None = None) -> tuple[dict | None, dict, str]:
-        """One guarded call of ``solver``: ``(result or None, stats, error message)``."""
-        with guarded():
+        """One guarded call of ``solver``: ``(result with numpy "x", "f", "g", or None; stats;
+        error message)``. Raises KeyboardInterrupt if the call was interrupted."""
+        with guarded() as guard:
             try:
-                res = solver(x0=inst.x0 if x0 is None else x0, p=inst.p, lbx=inst.lbx, ubx=inst.ubx, lbg=inst.lbg, ubg=inst.ubg)
+                with guard.solving():
+                    res = solver(x0=inst.x0 if x0 is None else x0, p=inst.p, lbx=inst.lbx, ubx=inst.ubx, lbg=inst.lbg, ubg=inst.ubg)
             except RuntimeError as exc:  # a plugin raising on e.g. a NaN evaluation
                 return None, {}, str(exc)
             try:
                 stats = solver.stats()
             except RuntimeError as exc:  # seen with sqpmethod + eigen-clip
                 stats = {"return_status": f"no stats: {exc}"}
+            # converted inside the guard: a Ctrl-C here is recorded, raised when the guard closes
+            out = {k: np.array(res[k], dtype=float).ravel() for k in ("x", "f", "g")}
         if "interrupt" in str(stats.get("return_status", "")).lower() or stats.get("return_status") == "User_Requested_Stop":
             raise KeyboardInterrupt
-        return res, stats, ""
+        return out, stats, ""
 
     def solve(self, built: Built, inst: NLPInstance) -> BackendOutput:
         """Solve ``inst`` from ``inst.x0``; never raises on a solver failure (it is classified)."""
@@ -235,13 +263,12 @@ class CasadiNlpsolBackend:
         elapsed = time.perf_counter() - t0
         if res is None:
             return BackendOutput(np.array(inst.x0, dtype=float), float("nan"), NLPStatus.FAILED, f"error: {err}", 0, elapsed)
-        x = np.array(res["x"], dtype=float).ravel()
         return BackendOutput(
-            x=x,
-            objective=float(res["f"]),
+            x=res["x"],
+            objective=float(res["f"][0]),
             status=self.classify(stats),
             return_status=self.return_status(stats),
             iterations=int(stats.get("iter_count", 0)),
             solve_time_s=elapsed,
-            g=np.array(res["g"], dtype=float).ravel(),
+            g=res["g"],
         )

@@ -148,8 +148,9 @@ def judge(scenario: Any, problem: RendezvousProblem, T: float, q_f: np.ndarray, 
         "robot_arrival", "branch", "swivel"}``: ``robot_arrival`` [s] is the scenario's timing
         law from ``(q0, v0)`` at ``t_now`` to ``q_f`` (for ``moving_end``, a target with a
         velocity, the NLP's own catch time ``T``). With ``own_motion`` (the trajectory
-        formulation, whose answer is a motion reaching ``q_f`` at ``T``) the arrival is at the
-        latest ``T``; otherwise an arrival after ``T`` rejects the answer.
+        formulation, whose answer is a motion reaching ``q_f`` at ``T``) the arrival is ``T``
+        (the timing law's time in ``timing_law_arrival``); otherwise an arrival after ``T``
+        rejects the answer.
     """
     from intercept.models.analytic_ik import branch_name
 
@@ -189,16 +190,17 @@ def judge(scenario: Any, problem: RendezvousProblem, T: float, q_f: np.ndarray, 
             out["why"] = f"q_f is on branch {branch_name(label)}, not the start configuration's (branch rule 'start')"
             out["branch_excluded"] = True
             return out
-    if moving_end:
+    if moving_end or own_motion:
+        # the NLP's own motion reaches q_f exactly at T: that is when the robot arrives (the
+        # timing law's own time is reported beside it; with a target velocity it has none)
         out["robot_arrival"] = float(T)
+        if not moving_end:
+            law = scenario.arrival_model.timing
+            out["timing_law_arrival"] = problem.t_now + float(law.duration(problem.q0, q, scenario.v0))
     else:
         law = scenario.arrival_model.timing
         out["robot_arrival"] = problem.t_now + float(law.duration(problem.q0, q, scenario.v0))
-        if own_motion and out["robot_arrival"] > T:
-            # the NLP's own motion reaches q_f at T (jerk limits it does not model can make the
-            # timing law slower): it is the witness, the robot arrives at T
-            out["robot_arrival"] = float(T)
-        elif out["robot_arrival"] > T + VIOLATION_TOL:
+        if out["robot_arrival"] > T + VIOLATION_TOL:
             out["why"] = (f"the timing law needs until {out['robot_arrival']:.9g} s to reach q_f, after the NLP's "
                           f"catch time {T:.9g} s")
             return out
@@ -373,7 +375,8 @@ def solve_rendezvous(
             swivel=verdict["swivel"], objective=best["objective"], solve_time_s=solve_time,
             warm_start=best["warm_start"], constraint_violation=best["violation"], trajectory=traj,
             message=msg + jerk_note, last_iterate={"T": best["T"], "s": best["s"], "q_f": _freeze(best["q_f"])},
-            details=details, robot_arrival=verdict["robot_arrival"], branch=verdict["branch"],
+            details={**details, "timing_law_arrival": verdict.get("timing_law_arrival", verdict["robot_arrival"])},
+            robot_arrival=verdict["robot_arrival"], branch=verdict["branch"],
             pose_error=verdict["pose_error"], **common,
         )
 

@@ -97,8 +97,9 @@ class SqpOsqpBackend(CasadiNlpsolBackend):
             nlp = built.nlp
             r = ca.SX.sym("r", int(nlp.g.shape[0]))
             opts = {**self.options(nlp), "max_iter": PHASE1_MAX_ITER}
-            with guarded():
-                solver = ca.nlpsol("phase1", self.plugin, {"x": ca.vertcat(nlp.x, r), "p": nlp.p, "f": 0.5 * ca.sumsqr(r), "g": nlp.g + r}, opts)
+            with guarded() as guard:
+                with guard.solving():
+                    solver = ca.nlpsol("phase1", self.plugin, {"x": ca.vertcat(nlp.x, r), "p": nlp.p, "f": 0.5 * ca.sumsqr(r), "g": nlp.g + r}, opts)
             built.extra["phase1"] = solver
         return solver
 
@@ -120,7 +121,7 @@ class SqpOsqpBackend(CasadiNlpsolBackend):
         res, stats, err = self.run(self._phase1_solver(built), big)
         if res is None:
             raise RuntimeError(err)
-        zv = np.array(res["x"], dtype=float).ravel()
+        zv = res["x"]
         nx = nlp.x.shape[0]
         # A convex QP model that offers no descent direction is first-order stationarity of the
         # phase-1 problem, even when OSQP's multipliers are too loose for the dual test.
