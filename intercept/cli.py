@@ -116,7 +116,7 @@ def _compare_rows(scenario, tol):
     from .optim import FORMULATIONS, available_solvers
     from .planner import plan
 
-    runs = [("improved", {}), ("bisection", {})]
+    runs = [("newton", {}), ("improved", {}), ("bisection", {})]
     if scenario.timing == "trapezoid":  # the NLP models the trapezoid law only
         for formulation in FORMULATIONS:
             for solver in available_solvers():
@@ -142,7 +142,7 @@ def _compare_rows(scenario, tol):
             "nlp_iterations": sol.iterations if method == "casadi" or sol.details.get("answered_by") == "casadi" else None,
             "solve_time_s": sol.solve_time_s,
             "detail": sol.details.get("nlp_status") or sol.details.get("search_status") or "",
-            "vs_improved": "" if sol is reference else disagreement(reference, sol, name=label),
+            "vs_default": "" if sol is reference else disagreement(reference, sol, name=label),
         })
     return rows
 
@@ -162,13 +162,13 @@ def _cmd_compare(args) -> int:
         nit = "-" if r["nlp_iterations"] is None else str(r["nlp_iterations"])
         print(f"{r['method']:30s} {r['status']:12s} {_fmt(r['catch_time'], '', 5):>14s} {_fmt(r['s'], '', 4):>9s} "
               f"{r['evaluations']:>9d} {nit:>9s} {1e3 * r['solve_time_s']:>10.1f}")
-    causes = [(r["method"], r["vs_improved"]) for r in rows if r["vs_improved"]]
+    causes = [(r["method"], r["vs_default"]) for r in rows if r["vs_default"]]
     if causes:
-        print("disagreements with the improved search (catch times more than 1e-3 s apart):")
+        print("disagreements with the default search, newton (catch times more than 1e-3 s apart):")
         for method, why in causes:
             print(f"  {method}: {why}")
     else:
-        print("every method agrees with the improved search (catch times within 1e-3 s; trajectory NLP: 1 % of the motion)")
+        print("every method agrees with the default search, newton (catch times within 1e-3 s; trajectory NLP: 1 % of the motion)")
     return 0
 
 
@@ -192,8 +192,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
     s = sub.add_parser("solve", help="plan the earliest catch of a scenario")
     s.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"preset name or JSON file (default {DEFAULT_SCENARIO})")
-    s.add_argument("--method", default="improved", choices=METHODS,
-                   help="improved: paper Alg. 4.2 (default); bisection: Alg. 4.1; casadi: the NLP; auto: the search "
+    s.add_argument("--method", default="newton", choices=METHODS,
+                   help="newton: safeguarded Newton on the table's bracket (default, fewest t_r evaluations); "
+                        "improved: paper Alg. 4.2; bisection: Alg. 4.1; casadi: the NLP; auto: the search "
                         "with the NLP as a fallback when it cannot stand behind its answer")
     s.add_argument("--timing", choices=("trapezoid", "ruckig"), default=None, help="override the scenario's timing law")
     s.add_argument("--swivel", choices=("any", "cw", "ccw"), default=None, help="override the base turning rule")
@@ -208,8 +209,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_solve)
     pl = sub.add_parser("plot", help="draw t_r, t_o, the admissible region and the search (paper Fig. 3/5)")
     pl.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"preset name or JSON file (default {DEFAULT_SCENARIO})")
-    pl.add_argument("--method", default="improved", choices=("improved", "bisection"),
-                    help="the search whose evaluations are drawn: improved (Alg. 4.2) or bisection (Alg. 4.1)")
+    pl.add_argument("--method", default="improved", choices=("newton", "improved", "bisection"),
+                    help="the search whose evaluations are drawn: improved (Alg. 4.2, default: the paper's "
+                         "picture), bisection (Alg. 4.1) or newton (the planner's default)")
     pl.add_argument("--timing", choices=("trapezoid", "ruckig"), default=None, help="override the scenario's timing law")
     pl.add_argument("--tol", type=float, default=1e-4, help="tolerance on |t_o - t_r| in s (default 1e-4)")
     pl.add_argument("-o", "--output", required=True, metavar="FILE.png", help="image file to write (png, svg, pdf)")

@@ -19,6 +19,9 @@ from .solution import Mode, PointAssessment, PointMode, Solution, Status
 __all__ = ["plan", "assess", "search_window", "METHODS"]
 
 SEARCH_METHODS = ("newton", "improved", "bisection")
+#: The default search: fewest t_r evaluations on benchmarks/bench_search.py, the same answers
+#: as Algorithms 4.1 / 4.2 on the dense-scan fuzz (tools/fuzz_dense.py).
+DEFAULT_METHOD = "newton"
 METHODS = SEARCH_METHODS + ("casadi", "auto")
 
 
@@ -272,7 +275,7 @@ def _distrust(scenario: Scenario, sol: Solution) -> str:
 
 def plan(
     scenario: Scenario,
-    method: str = "improved",
+    method: str = "newton",
     tol: float = 1e-4,
     *,
     formulation: str = "endpoint",
@@ -284,7 +287,8 @@ def plan(
 
     Args:
         scenario: the problem.
-        method: "improved" (paper Algorithm 4.2), "bisection" (Algorithm 4.1), "casadi" (the
+        method: "newton" (default: a safeguarded Newton search on the table's bracket, the
+            fewest t_r evaluations), "improved" (paper Algorithm 4.2), "bisection" (Algorithm 4.1), "casadi" (the
             NLP of :func:`intercept.optim.solve_rendezvous`) or "auto" (the improved search, and
             the NLP as a fallback when the search cannot stand behind its answer: it did not
             converge, IK failed inside the searched window, or no sign change was found).
@@ -312,7 +316,7 @@ def plan(
         return _plan_search(scenario, method, tol, t0)
     if method == "casadi":
         return _plan_nlp(scenario, tol, t0, **nlp)
-    sol = _plan_search(scenario, "improved", tol, t0)
+    sol = _plan_search(scenario, DEFAULT_METHOD, tol, t0)
     reason = _distrust(scenario, sol)
     if reason and scenario.timing != "trapezoid":
         details = {**sol.details, "answered_by": "search", "fallback_reason": reason,

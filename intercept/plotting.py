@@ -43,6 +43,7 @@ __all__ = [
 ]
 
 _METHOD_LABELS = {
+    "newton": "safeguarded Newton search",
     "improved": "improved binary search (Alg. 4.2)",
     "bisection": "binary search (Alg. 4.1)",
 }
@@ -403,7 +404,7 @@ def plot_scenario(scenario: Scenario, method: str = "improved", *, ax=None, tol:
 def _draw_table(ax, scenario: Scenario, solution) -> None:
     """The arrival table's nodes (t_r over every allowed branch, tabulated once per robot, belt
     and start state) as small grey ticks: the search is bracketed by them."""
-    if solution.window is None or solution.method not in ("improved", "bisection", "auto"):
+    if solution.window is None or solution.method not in ("newton", "improved", "bisection", "auto"):
         return
     table, _ = scenario.arrival_model.table()
     if not table.durations:

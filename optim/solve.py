@@ -75,7 +75,7 @@ def _search_start(scenario: Any) -> tuple[list[dict], int]:
     """The search's catch as a start (or none), and the t_r evaluations it cost."""
     from intercept.planner import plan
 
-    sol = plan(scenario, method="improved")
+    sol = plan(scenario)  # the default search
     if not sol.found:
         return [], sol.evaluations
     q = np.array(sol.q, dtype=float)
@@ -274,7 +274,7 @@ def solve_rendezvous(
             the trapezoid law, rest start only) or "trajectory" (multiple shooting, ``N``
             intervals, piecewise-constant accelerations; accepts a start velocity).
         solver: back-end name, see :func:`intercept.optim.available_solvers`.
-        warm_start: "search" (start from ``plan(scenario, method="improved")``'s catch, on its
+        warm_start: "search" (start from ``plan(scenario)``'s catch (the default search), on its
             curve) or "cold" (starts on the :data:`COLD_STARTS` best curves of a coarse table of
             the window; no search). A search that finds nothing falls back to the cold starts.
         N: number of intervals of the trajectory formulation (2..:data:`MAX_N`; ignored by "endpoint").

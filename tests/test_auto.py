@@ -130,7 +130,7 @@ def test_cli_solve_casadi_and_compare():
     assert r.returncode == 0, r.stderr
     rows = json.loads(r.stdout)["rows"]
     methods = [row["method"] for row in rows]
-    assert methods[:2] == ["improved", "bisection"] and "casadi endpoint/ipopt" in methods and methods[-1].startswith("auto")
+    assert methods[:3] == ["newton", "improved", "bisection"] and "casadi endpoint/ipopt" in methods and methods[-1].startswith("auto")
     times = [row["catch_time"] for row in rows if row["status"] == "intercept"]
     assert len(times) == len(rows) and max(times) - min(times) < 0.01 * min(times)
     r = _cli("compare", "--scenario", "front-end")
@@ -197,4 +197,4 @@ def test_cli_compare_on_a_ruckig_scenario(tmp_path):
     r = _cli("compare", "--scenario", str(f), "--json")
     assert r.returncode == 0, r.stderr
     rows = json.loads(r.stdout)["rows"]
-    assert [row["method"].split()[0] for row in rows] == ["improved", "bisection", "auto"]
+    assert [row["method"].split()[0] for row in rows] == ["newton", "improved", "bisection", "auto"]

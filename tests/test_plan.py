@@ -220,7 +220,7 @@ def test_solution_is_frozen_and_json_ready():
     for key in ("status", "mode", "s", "catch_time", "position", "q", "robot_arrival", "object_arrival",
                 "swivel", "evaluations", "method", "solve_time_s", "window"):
         assert key in d
-    assert d["status"] == "intercept" and d["method"] == "improved" and len(d["q"]) == 6
+    assert d["status"] == "intercept" and d["method"] == "newton" and len(d["q"]) == 6
     with pytest.raises(AttributeError):
         sol.s = 0.0  # type: ignore[misc]
     with pytest.raises(ValueError):
