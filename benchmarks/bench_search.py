@@ -149,6 +149,15 @@ def main(argv=None):
             tm = statistics.median(x["time"] for x in r) / unit
             print(f"{m:10s} {mm('bracket'):>11s} {mm('edges'):>11s} {mm('search'):>11s} {mm('total'):>11s} "
                   f"{statistics.mean(x['derivatives'] for x in r):8.2f} {tm:14.0f} (median)")
+        r = rows["newton"]
+        groups = {
+            "swivel any": [x for x in r if x["scenario"].swivel == "any"],
+            "forced swivel (cw/ccw)": [x for x in r if x["scenario"].swivel != "any"],
+            "catch at a piece edge (waiting)": [x for x in r if x["kind"] == "waiting"],
+            "catch at a crossing": [x for x in r if x["kind"] == "crossing"],
+        }
+        print("  newton by case: " + "; ".join(
+            f"{k} {statistics.mean(x['total'] for x in v):.2f} ({len(v)})" for k, v in groups.items() if v))
         if first:
             tab = [x["table"] for x in rows["improved"]]
             print(f"table: {statistics.mean(tab):.1f} grid points per scenario in one vectorised call (not in the totals)")

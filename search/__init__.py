@@ -6,6 +6,7 @@ at x is admissible where ``g(x) = t_o(x) - t_r(x) >= 0``; the searches stop on `
 
 * :func:`bisection` - Algorithm 4.1 on a given bracket;
 * :func:`improved_bisection` - Algorithm 4.2 (bisection plus chord interpolation);
+* :func:`newton` - a safeguarded Newton search on a bracket, with a derivative callable;
 * :func:`first_crossing` - the earliest admissible x on a window, for quasi-convex ``t_r``;
 * :func:`first_crossing_tabulated` - the same when ``t_r`` is already known on a grid;
 * :func:`earliest_on_pieces` - the earliest over several tabulated pieces (curves) of ``t_r``.
@@ -17,6 +18,7 @@ functions know nothing of robots: they only take callables.
 from .bisection import bisection
 from .bracket import METHODS, first_crossing
 from .improved import improved_bisection
+from .newton import newton
 from .result import CrossingResult, SearchResult, SearchStatus
 from .tabulated import first_crossing_tabulated
 from .pieces import PiecesResult, earliest_on_pieces
@@ -27,6 +29,7 @@ __all__ = [
     "CrossingResult",
     "bisection",
     "improved_bisection",
+    "newton",
     "first_crossing",
     "first_crossing_tabulated",
     "earliest_on_pieces",

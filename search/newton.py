@@ -5,10 +5,10 @@ is the root of the parabola through the ends and the nearest further known point
 (the table's neighbouring node; the chord's root without one): their values are known for free.
 Every later point is a Newton step ``x - g(x) / g'(x)`` from the last point, with
 ``g' = c1 - dt_r/dx`` from a derivative callable (where there is none, the root of the parabola
-through the bracket's ends and the last point). A step is replaced by the bracket's midpoint when it leaves the bracket or
+through the three latest points, Muller's step). A step is replaced by the bracket's midpoint when it leaves the bracket or
 when it would not halve the step before last (the safeguard of Numerical Recipes' ``rtsafe``),
-so the bracket shrinks at least like bisection's every other step and the search cannot leave
-it: on a bracket holding one crossing (what the callers hand over) it finds that crossing, never
+or when the bracket has not halved over the last two steps, so the bracket shrinks at least
+like bisection's every other step and the search cannot leave it: on a bracket holding one crossing (what the callers hand over) it finds that crossing, never
 a later one. It stops, like Algorithms 4.1 and 4.2, at the first point with ``|g| < tol``.
 """
 
@@ -88,6 +88,8 @@ def run_newton_search(ev: Evaluator, lo: float, hi: float, tol: float, max_iter:
             if q is not None:
                 x = q
     step_old = step = hi - lo  # |last step| and |the one before|, for the safeguard
+    widths = [hi - lo]  # bracket widths, for the second safeguard
+    seen = [(lo, g_lo), (hi, g_hi)]  # evaluated points in order, for Muller's step
     last: Optional[tuple] = None  # the previous point (x, g) for a secant
     while True:
         if hi - lo <= xtol or not lo < x < hi:
@@ -106,15 +108,23 @@ def run_newton_search(ev: Evaluator, lo: float, hi: float, tol: float, max_iter:
         cand = None
         if dg is not None and dg != 0.0 and math.isfinite(dg):
             cand = x - g_x / dg
-        elif math.isfinite(g_x) and math.isfinite(g_lo) and math.isfinite(g_hi):
-            # no derivative: the parabola through the bracket's ends and x (Muller's step)
-            cand = _quadratic_root([(lo, g_lo), (x, g_x), (hi, g_hi)] if lo < x < hi else [(lo, g_lo), (hi, g_hi), (x, g_x)], lo, hi)
+        elif math.isfinite(g_x):
+            # no derivative: the parabola through the three latest points (Muller's step),
+            # else the secant through the latest two
+            recent = [p for p in seen[-2:] if math.isfinite(p[1])] + [(x, g_x)]
+            if len(recent) == 3:
+                cand = _quadratic_root(sorted(recent), lo, hi)
             if cand is None and last is not None and math.isfinite(last[1]) and last[1] != g_x:
                 cand = x - g_x * (x - last[0]) / (g_x - last[1])  # secant
+        seen.append((x, g_x))
         last = (x, g_x)
         mid = lo + 0.5 * (hi - lo)
-        # rtsafe's safeguard: inside the bracket, and at most half the step before last
-        if cand is not None and (not lo < cand < hi or abs(cand - x) > 0.5 * step_old):
+        widths.append(hi - lo)
+        # rtsafe's safeguard: inside the bracket, and at most half the step before last; and
+        # the bracket must halve every two steps (a misleading derivative gives small steps
+        # that all pass the first test): otherwise bisect
+        if cand is not None and (not lo < cand < hi or abs(cand - x) > 0.5 * step_old
+                                 or (len(widths) >= 3 and widths[-1] > 0.5 * widths[-3])):
             cand = None
         if cand is None:
             cand = mid

@@ -32,6 +32,13 @@ EXPECTED_EVALUATIONS = {
     "rear-center-any-branch": (28, 4, 16),  # 16 curves (8 branches x 2 directions)
     "too-fast": (28, 0, 0),  # the table alone shows t_r > t_o at every node, falling nowhere
 }
+# The newton search's evaluations on the same shared table (its first step, the root of the
+# parabola through the bracket's ends and the next node, converges on most presets; front-begin
+# and rear-center-any-branch search two pieces).
+EXPECTED_NEWTON = {
+    "front-begin": 2, "front-center": 1, "front-end": 1, "rear-center": 1, "rear-center-cw": 1,
+    "rear-center-ccw": 1, "rear-center-any-branch": 2, "too-fast": 0,
+}
 EXPECTED_STATUS = {n: ("intercept", "optimal") for n in EXPECTED_EVALUATIONS}
 EXPECTED_STATUS["too-fast"] = ("no_solution", None)
 
@@ -72,7 +79,7 @@ def _check_earliest(sc: Scenario, sol, tol: float = TOL):
     assert sol.catch_time == pytest.approx(max(sol.robot_arrival, sol.object_arrival))
 
 
-@pytest.mark.parametrize("method", ["improved", "bisection"])
+@pytest.mark.parametrize("method", ["newton", "improved", "bisection"])
 def test_presets_earliest_catch(preset_name, method):
     sc = fresh(preset_name)
     sol = plan(sc, method=method, tol=TOL)
@@ -93,11 +100,16 @@ def test_evaluation_counts_are_a_regression_guard(preset_name):
     assert bis.evaluations == d_bis["search_evaluations"]
     if imp.found:
         assert d_imp["search_evaluations"] < d_bis["search_evaluations"]
+    new = plan(loaded.replace(), method="newton", tol=TOL)
+    assert new.details["table_evaluations"] == 0
+    assert new.details["search_evaluations"] == new.evaluations == EXPECTED_NEWTON[preset_name]
+    assert new.evaluations <= d_imp["search_evaluations"]
 
 
-def test_methods_agree(preset_name):
+@pytest.mark.parametrize("other", ["bisection", "newton"])
+def test_methods_agree(preset_name, other):
     imp = plan(fresh(preset_name), method="improved", tol=1e-6)
-    bis = plan(fresh(preset_name), method="bisection", tol=1e-6)
+    bis = plan(fresh(preset_name), method=other, tol=1e-6)
     assert imp.status == bis.status
     if imp.found:
         assert imp.s == pytest.approx(bis.s, abs=1e-5)
