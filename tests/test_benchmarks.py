@@ -31,3 +31,14 @@ def test_bench_optim_runs(capsys):
     _load("bench_optim").main(["--quick"])
     out = capsys.readouterr().out
     assert "median time [FK units]" in out and "success rate" in out
+
+
+def test_bench_search_runs(capsys):
+    pytest.importorskip("scipy")
+    out = _load("bench_search").main(["--quick"])
+    text = capsys.readouterr().out
+    assert "next object" in text and "brentq" in text and "newton / brentq" in text
+    rows = out["next object (table built)"]
+    assert set(rows) == {"newton", "improved", "bisection"}
+    for m, r in rows.items():
+        assert all(x["total"] >= x["search"] >= 0 for x in r)
