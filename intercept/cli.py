@@ -1,4 +1,4 @@
-"""Command line: ``intercept solve``, ``intercept scenarios``.
+"""Command line: ``intercept solve``, ``compare``, ``plot``, ``verify``, ``scenarios``.
 
 Bad input exits with code 2 and one line on stderr.
 """
@@ -181,6 +181,56 @@ def _cmd_scenarios(args) -> int:
     return 0
 
 
+def _verify_inputs(args):
+    """(index, scenario dict) pairs from --input (a folder of scenario files or a JSON Lines file)
+    or from --scenario with --vary / --count / --seed."""
+    from .exceptions import InvalidInput, ScenarioFileError
+    from .models.scenario import Scenario
+    from .verify import parse_vary, variants
+
+    if args.input is not None:
+        path = Path(args.input)
+        if path.is_dir():
+            files = sorted(path.glob("*.json"))
+            if not files:
+                raise InvalidInput(f"--input {args.input!r}: no *.json scenario files in that folder")
+            return [(k, Scenario.from_file(f).to_dict()) for k, f in enumerate(files)]
+        if not path.is_file():
+            raise ScenarioFileError(f"--input {args.input!r}: no such file or folder")
+        out = []
+        for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+            if not line.strip():
+                continue
+            try:
+                d = json.loads(line)
+            except ValueError as exc:
+                raise InvalidInput(f"--input {args.input!r} line {n}: not JSON ({exc.msg})") from None
+            out.append((len(out), Scenario.from_dict(d, base_dir=path.parent).to_dict()))
+        return out
+    if args.count is None or args.count < 1:
+        raise InvalidInput(f"--count = {args.count!r}: give the number of variants (>= 1), or --input")
+    base = _load_scenario(args.scenario).to_dict()
+    return list(variants(base, parse_vary(args.vary), args.count, args.seed))
+
+
+def _cmd_verify(args) -> int:
+    from .exceptions import InvalidInput
+    from .verify import verify
+
+    if args.workers < 1:
+        raise InvalidInput(f"--workers = {args.workers}: give at least 1")
+    if args.dense < 2 or args.dense > 200_000:
+        raise InvalidInput(f"--dense = {args.dense}: give 2 to 200000 scan points")
+    items = _verify_inputs(args)
+    progress = None if not args.quiet else False
+    summary = verify(items, args.output, workers=args.workers, dask=args.dask, resume=args.resume,
+                     progress=progress, dense_points=args.dense)
+    print(summary.text())
+    if args.output:
+        print(f"records: {args.output}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .optim import FORMULATIONS, KNOWN_SOLVERS, WARM_STARTS
     from .planner import METHODS
@@ -221,6 +271,21 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--tol", type=float, default=1e-4, help="tolerance on |t_o - t_r| in s (default 1e-4)")
     c.add_argument("--json", action="store_true", help="print the table as JSON")
     c.set_defaults(func=_cmd_compare)
+    v = sub.add_parser("verify", help="check the planner against a dense scan and the NLP on many scenarios")
+    v.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"the scenario to vary (default {DEFAULT_SCENARIO})")
+    v.add_argument("--vary", default="", metavar="SPEC",
+                   help="what to vary, e.g. speed=0.2:2.0,start=random,detect=-0.8:-0.3,swivel=any|cw|ccw,"
+                        "timing=trapezoid|ruckig,t_now=0:0.3,branch=any|start")
+    v.add_argument("--count", type=int, default=None, help="number of variants")
+    v.add_argument("--seed", type=int, default=0, help="seed of the variants (default 0)")
+    v.add_argument("--input", default=None, metavar="DIR|FILE.jsonl", help="scenarios from a folder of JSON files or a JSON Lines file instead")
+    v.add_argument("-o", "--output", default=None, metavar="OUT.jsonl", help="JSON Lines file the records stream to")
+    v.add_argument("--resume", action="store_true", help="skip the scenarios already recorded in --output")
+    v.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    v.add_argument("--dask", default=None, metavar="ADDRESS|local", help="run on a Dask cluster (needs the dask extra)")
+    v.add_argument("--dense", type=int, default=2001, help="points of the reference scan (default 2001)")
+    v.add_argument("--quiet", action="store_true", help="no progress bar")
+    v.set_defaults(func=_cmd_verify)
     sc = sub.add_parser("scenarios", help="list the shipped scenarios")
     sc.set_defaults(func=_cmd_scenarios)
     return p
@@ -264,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(_join_number_options(argv))
     if args.command is None:
-        print("intercept: error: no command given; use one of: solve, compare, plot, scenarios "
+        print("intercept: error: no command given; use one of: solve, compare, plot, verify, scenarios "
               "(intercept --help)", file=sys.stderr)
         return 2
     try:
