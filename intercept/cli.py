@@ -223,11 +223,30 @@ def _cmd_verify(args) -> int:
         raise InvalidInput(f"--dense = {args.dense}: give 2 to 200000 scan points")
     items = _verify_inputs(args)
     progress = None if not args.quiet else False
+    if args.report is not None:
+        from .plotting import _output_path
+
+        args.report = str(_output_path(args.report))  # checked before the batch runs
+    if args.parquet is not None:
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            raise InvalidInput("--parquet needs pyarrow (pip install pyarrow); the JSON Lines file (-o) has every record") from None
+    if (args.report or args.parquet) and not args.output:
+        raise InvalidInput("--report and --parquet read the records back: give -o OUT.jsonl too")
     summary = verify(items, args.output, workers=args.workers, dask=args.dask, resume=args.resume,
                      progress=progress, dense_points=args.dense)
     print(summary.text())
     if args.output:
         print(f"records: {args.output}")
+        if args.parquet or args.report:
+            from .verify import read_records, save_report, write_parquet
+
+            records = read_records(args.output)
+            if args.parquet:
+                print(f"parquet: {write_parquet(records, args.parquet)}")
+            if args.report:
+                print(f"report: {save_report(records, args.report)}")
     return 0
 
 
@@ -285,6 +304,8 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--dask", default=None, metavar="ADDRESS|local", help="run on a Dask cluster (needs the dask extra)")
     v.add_argument("--dense", type=int, default=2001, help="points of the reference scan (default 2001)")
     v.add_argument("--quiet", action="store_true", help="no progress bar")
+    v.add_argument("--report", default=None, metavar="FILE.png", help="a figure: regret histogram, verdicts, the worst cases (needs matplotlib)")
+    v.add_argument("--parquet", default=None, metavar="FILE.parquet", help="also write the records as Parquet (needs pyarrow)")
     v.set_defaults(func=_cmd_verify)
     sc = sub.add_parser("scenarios", help="list the shipped scenarios")
     sc.set_defaults(func=_cmd_scenarios)

@@ -68,7 +68,7 @@ import numpy as np  # noqa: E402
 from .exceptions import InterceptError, InvalidInput  # noqa: E402
 
 __all__ += ["VERDICTS", "VARY_KEYS", "parse_vary", "variants", "verify_scenario", "judge_record", "verify",
-            "read_records", "VerifySummary", "DENSE_POINTS"]
+            "read_records", "VerifySummary", "DENSE_POINTS", "write_parquet", "save_report"]
 
 #: Verdicts of a record, worst first.
 VERDICTS = ("error", "planner missed a catch", "planner late", "NLP failed", "agree")
@@ -501,3 +501,73 @@ def _run_dask(chunks, address, workers, dense_points, solver, emit) -> None:
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _flat(rec: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in rec.items():
+        key = f"{prefix}{k}"
+        if k == "scenario":
+            out[key] = json.dumps(v, sort_keys=True)
+        elif isinstance(v, dict):
+            out.update(_flat(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def write_parquet(records: list[dict], path: str | Path) -> Path:
+    """The records as one Parquet table (nested fields flattened to dotted columns, the scenario
+    as its JSON text). Needs pyarrow.
+
+    Raises:
+        MissingDependency: pyarrow is not installed.
+    """
+    from .exceptions import MissingDependency
+
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError as exc:
+        raise MissingDependency("writing Parquet needs pyarrow: pip install pyarrow (the JSON Lines file has every record)") from exc
+    rows = [_flat(r) for r in records]
+    cols = sorted({k for r in rows for k in r})
+    table = pa.table({c: [r.get(c) for r in rows] for c in cols})
+    pq.write_table(table, str(path))
+    return Path(path)
+
+
+def save_report(records: list[dict], path: str | Path, worst: int = 3) -> Path:
+    """A figure: the histogram of the planner's regret (catch time minus the references'), the
+    verdict counts, and the arrival curves of the ``worst`` latest planner catches. Needs
+    matplotlib (the ``plot`` extra)."""
+    from .plotting import _pyplot, plot_arrival_curves
+
+    plt = _pyplot()
+    from .models.scenario import Scenario
+    from .planner import plan
+
+    regs = np.array([r["regret"] for r in records if r.get("regret") is not None], dtype=float)
+    bad = sorted((r for r in records if r.get("regret") is not None), key=lambda r: -r["regret"])[:worst]
+    ncol = 2 + len(bad)
+    fig, axes = plt.subplots(1, ncol, figsize=(6 * ncol, 4.6), squeeze=False)
+    ax = axes[0][0]
+    if regs.size:
+        ax.hist(np.clip(regs, -1e-3, None) * 1e3, bins=40, color="tab:blue")
+    ax.set_xlabel("planner catch time - reference [ms]")
+    ax.set_ylabel("scenarios")
+    ax.set_title(f"regret over {regs.size} catches")
+    ax = axes[0][1]
+    counts = [sum(r.get("verdict") == v for r in records) for v in VERDICTS]
+    ax.barh(list(VERDICTS), counts, color=["tab:red", "tab:red", "tab:orange", "tab:olive", "tab:green"])
+    for y, c in enumerate(counts):
+        ax.text(c, y, f" {c}", va="center")
+    ax.set_title(f"verdicts of {len(records)} records")
+    for ax, r in zip(axes[0][2:], bad):
+        sc = Scenario.from_dict(r["scenario"])
+        plot_arrival_curves(sc, plan(sc), ax=ax, samples=300)
+        ax.set_title(f"{r['name']}: regret {1e3 * r['regret']:+.3f} ms", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(str(path), dpi=110)
+    plt.close(fig)
+    return Path(path)

@@ -204,3 +204,34 @@ def test_cli_verify_reads_a_folder_and_a_jsonl_file(tmp_path):
     lines.write_text("\n".join(json.dumps(d) for _, d in _batch(2)) + "\n")
     r = subprocess.run(_cli("verify", "--input", str(lines)), capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "2 records" in r.stdout, r.stderr
+
+
+def test_report_and_parquet(tmp_path):
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "o.jsonl"
+    verify(_batch(6), out)
+    from intercept.verify import save_report
+
+    png = save_report(read_records(out), tmp_path / "report.png")
+    assert png.stat().st_size > 10_000
+    pa = pytest.importorskip("pyarrow.parquet")
+    from intercept.verify import write_parquet
+
+    t = pa.read_table(str(write_parquet(read_records(out), tmp_path / "o.parquet")))
+    assert t.num_rows == 6 and "planner.catch_time" in t.column_names and "verdict" in t.column_names
+
+
+def test_cli_parquet_without_pyarrow_is_a_clear_error(tmp_path, monkeypatch):
+    import builtins
+
+    real = builtins.__import__
+
+    def no_pyarrow(name, *a, **k):
+        if name.startswith("pyarrow"):
+            raise ImportError("no pyarrow")
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_pyarrow)
+    from intercept.cli import main
+
+    assert main(["verify", "--count", "2", "-o", str(tmp_path / "o.jsonl"), "--parquet", str(tmp_path / "o.parquet")]) == 2
