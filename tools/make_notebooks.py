@@ -951,50 +951,33 @@ evals = [r["sol"].evaluations for r in runs if r["sol"].found]
 print(f"search: {np.mean(evals):.1f} evaluations of t_r on average per catch (max {max(evals)})")
 """),
     md(r"""
-## Offline verification of a planner's choice
+## Offline verification of a planner's choice, at scale
 
 Before a plan is put into production (a new cell layout, new start poses, new belt speeds), its
-choices can be checked offline against the NLP: `verify(scenario)` plans with the search, solves
-the endpoint NLP cold (it never sees the search's answer), compares catch time and point, swivel,
-IK branch and joint target, and, on a disagreement, re-solves from the search's catch to tell an
-NLP local optimum from a search mistake. It returns one table row.
+choices can be checked offline: `intercept.verify` (and `intercept verify` on the command line)
+plans each scenario with the default search, and checks the answer against two independent
+references, a dense scan of $t_r$ over the window (every allowed IK branch and swivel direction)
+and the endpoint NLP from a cold start (it never sees the planner's answer). Each record carries
+a verdict (agree / planner late / planner missed a catch / NLP failed / error) and the planner's
+regret, its catch time minus the earliest reference's; records stream to a JSON Lines file, a
+killed batch resumes, and the same call runs on local processes or a Dask cluster.
 """),
     code(r"""
-def verify(scenario, tol=TOL):
-    # Search vs cold endpoint NLP; on a disagreement, the NLP warm-started from the search referees.
-    sol = plan(scenario, method="improved", tol=tol)
-    c = compare(scenario, sol, solve_rendezvous(scenario, formulation="endpoint", solver="ipopt", warm_start="cold"))
-    if not c["agree"] and sol.found:
-        w = compare(scenario, sol, solve_rendezvous(scenario, formulation="endpoint", solver="ipopt", warm_start="search"))
-        c["reason"] += "; warm-started from the search the NLP " + ("confirms it" if w["agree"] else "does not: " + w["reason"])
-    return c
-
-
-def show_rows(rows):
-    def f(v, fmt, width):
-        missing = v is None or (isinstance(v, float) and np.isnan(v))
-        return ("-" if missing else format(v, fmt)).rjust(width)
-
-    print(f"{'scenario':16s} | {'search: s [m]':>13s} {'T [s]':>7s} {'swivel':6s} | {'NLP: s [m]':>10s} {'T [s]':>7s} {'swivel':6s} | {'|dq|max':>7s} agree  reason")
-    for c in rows:
-        print(f"{c['name']:16s} | {f(c.get('s_search'), '+.5f', 13)} {f(c.get('T_search'), '.4f', 7)} {c.get('swivel_search', '-'):6s} | "
-              f"{f(c.get('s_nlp'), '+.5f', 10)} {f(c.get('T_nlp'), '.4f', 7)} {c.get('swivel_nlp', '-'):6s} | "
-              f"{f(c['dq'], '.1e', 7)} {'yes' if c['agree'] else 'NO':5s}  {c['reason']}")
-
+from intercept.verify import verify as verify_batch, verify_scenario
 
 PRESETS = ["front-begin", "front-center", "front-end", "rear-center", "rear-center-cw", "rear-center-ccw", "too-fast"]
-rows = [verify(Scenario.preset(name)) for name in PRESETS]
-show_rows(rows)
-for c in rows:
-    if c["search_found"]:
-        print(f"{c['name']:16s} IK branch: search {c['branch_search']}, NLP {c.get('branch_nlp', '-')}")
-assert all(c["agree"] for c in rows), [c["reason"] for c in rows if not c["agree"]]
-"""),
-    md(r"""
-The same check on the batch's cold-ipopt disagreements (the re-check is part of the reason):
-"""),
-    code(r"""
-show_rows([verify(r["sc"]) for r in runs if not r["cmp"]["cold"]["agree"]][:6])
+print(f"{'scenario':16s} {'verdict':10s} {'planner T [s]':>13s} {'scan T [s]':>10s} {'NLP T [s]':>10s} {'regret [s]':>11s}")
+for name in PRESETS:
+    rec = verify_scenario(Scenario.preset(name).to_dict())
+    f = lambda x: "-" if not x or not x["found"] else f"{x['catch_time']:.4f}"  # noqa: E731
+    reg = "-" if rec["regret"] is None else f"{rec['regret']:+.1e}"
+    print(f"{name:16s} {rec['verdict']:10s} {f(rec['planner']):>13s} {f(rec['dense']):>10s} {f(rec['nlp']):>10s} {reg:>11s}")
+    assert rec["verdict"] == "agree", rec
+
+summary = verify_batch([sc.to_dict() for sc in batch], workers=2, progress=False)
+print()
+print(summary.text())
+assert summary.counts["planner missed a catch"] == 0 and summary.counts["planner late"] == 0
 """),
     md(r"""
 ## One case in full: `rear-center`
