@@ -36,6 +36,56 @@ def _load_scenario(spec: str):
     return Scenario.preset(spec)  # raises UnknownName listing the presets
 
 
+#: Version of the JSON the CLI prints (``--json``): bumped when a key changes meaning.
+JSON_SCHEMA_VERSION = 1
+#: Units of the numbers in the CLI's JSON output.
+JSON_UNITS = {
+    "s": "m", "catch_time": "s", "position": "m", "q": "rad (m for prismatic joints)", "robot_arrival": "s",
+    "object_arrival": "s", "window": "m", "solve_time_s": "s", "wait": "s", "lateness": "s",
+    "tracking_distance": "m",
+}
+
+
+def _with_meta(d: dict, scenario) -> dict:
+    """A JSON answer with the scenario's name, the schema version and the units."""
+    return {"schema_version": JSON_SCHEMA_VERSION, "scenario": scenario.name, **d, "units": JSON_UNITS}
+
+
+def _apply_overrides(scenario, args):
+    """The command line's what-ifs on a loaded scenario: --timing, --swivel, --speed, --detect,
+    --t-now (each checked by the scenario's own constructors: a bad value names itself)."""
+    import dataclasses
+
+    from .exceptions import InvalidInput
+    from .models.conveyor import ConveyedObject
+
+    changes = {}
+    if getattr(args, "timing", None) is not None:
+        changes["timing"] = args.timing
+    if getattr(args, "swivel", None) is not None:
+        changes["swivel"] = args.swivel
+    if getattr(args, "speed", None) is not None:
+        if not (args.speed > 0 and args.speed < float("inf")):
+            raise InvalidInput(f"--speed = {args.speed!r} m/s must be a positive finite belt speed")
+        changes["conveyor"] = dataclasses.replace(scenario.conveyor, speed=float(args.speed))
+    if getattr(args, "detect", None) is not None:
+        s_d, t_d = args.detect
+        changes["obj"] = ConveyedObject(float(s_d), float(t_d))
+    if getattr(args, "t_now", None) is not None:
+        changes["t_now"] = float(args.t_now)
+    return scenario.replace(**changes) if changes else scenario
+
+
+def _add_overrides(parser, *, swivel: bool = True) -> None:
+    parser.add_argument("--timing", choices=("trapezoid", "ruckig"), default=None, help="override the scenario's timing law")
+    if swivel:
+        parser.add_argument("--swivel", choices=("any", "cw", "ccw"), default=None, help="override the base turning rule")
+    parser.add_argument("--speed", type=float, default=None, metavar="V", help="override the belt speed [m/s]")
+    parser.add_argument("--detect", type=float, nargs=2, default=None, metavar=("S_D", "T_D"),
+                        help="override the detection: the object at belt coordinate S_D [m] at time T_D [s]")
+    parser.add_argument("--t-now", type=float, default=None, metavar="T", help="override the robot's start time [s]")
+
+
 def _fmt(v, unit="", digits=4):
     if v is None:
         return "-"
@@ -45,18 +95,11 @@ def _fmt(v, unit="", digits=4):
 def _cmd_solve(args) -> int:
     from .planner import assess, plan
 
-    scenario = _load_scenario(args.scenario)
-    changes = {}
-    if args.timing is not None:
-        changes["timing"] = args.timing
-    if args.swivel is not None:
-        changes["swivel"] = args.swivel
-    if changes:
-        scenario = scenario.replace(**changes)
+    scenario = _apply_overrides(_load_scenario(args.scenario), args)
     if args.at is not None:
         a = assess(scenario, args.at, tol=args.tol)
         if args.json:
-            print(json.dumps(a.to_dict(), indent=2))
+            print(json.dumps(_with_meta(a.to_dict(), scenario), indent=2))
             return 0
         print(f"scenario {scenario.name}: robot sent to s = {a.s:.4f} m")
         print(f"  mode            {a.mode.value}")
@@ -71,10 +114,9 @@ def _cmd_solve(args) -> int:
                warm_start=args.warm_start, N=args.N)
     if args.json:
         d = sol.to_dict()
-        d["scenario"] = scenario.name
         if not args.iterates:
             d["details"].pop("iterates", None)
-        print(json.dumps(d, indent=2))
+        print(json.dumps(_with_meta(d, scenario), indent=2))
         return 0
     print(f"scenario {scenario.name} ({scenario.robot.name}, belt {scenario.conveyor.speed:g} m/s, "
           f"swivel {scenario.swivel}, branch {scenario.branch}, timing {scenario.timing}), method {sol.method}")
@@ -101,9 +143,7 @@ def _cmd_plot(args) -> int:
     from .plotting import _output_path, save_scenario_plot
 
     out = _output_path(args.output)  # checked before planning; ".png" appended if no extension
-    scenario = _load_scenario(args.scenario)
-    if args.timing is not None:
-        scenario = scenario.replace(timing=args.timing)
+    scenario = _apply_overrides(_load_scenario(args.scenario), args)
     sol = save_scenario_plot(scenario, out, method=args.method, tol=args.tol)
     where = f"catch at s = {sol.s:.4f} m, t = {sol.catch_time:.4f} s ({sol.mode.value})" if sol.found else "no solution"
     note = f" (no extension given: {args.output!r} saved as PNG)" if not Path(args.output).suffix else ""
@@ -148,10 +188,10 @@ def _compare_rows(scenario, tol):
 
 
 def _cmd_compare(args) -> int:
-    scenario = _load_scenario(args.scenario)
+    scenario = _apply_overrides(_load_scenario(args.scenario), args)
     rows = _compare_rows(scenario, args.tol)
     if args.json:
-        print(json.dumps({"scenario": scenario.name, "rows": rows}, indent=2))
+        print(json.dumps(_with_meta({"rows": rows}, scenario), indent=2))
         return 0
     print(f"scenario {scenario.name}: every method (tol {args.tol:g} s for the searches; the arrival table, "
           f"{scenario.arrival_model.table()[0].evaluations} evaluations of t_r, is built once and not counted below)")
@@ -173,10 +213,18 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_scenarios(args) -> int:
-    from .models.scenario import SCENARIOS_DIR, preset_names
+    from .models.scenario import SCENARIOS_DIR, Scenario, preset_names
 
-    for name in preset_names():
-        desc = json.loads((SCENARIOS_DIR / f"{name}.json").read_text()).get("description", "")
+    if args.dump is not None:
+        # a preset as a template for one's own file: the same schema Scenario.from_file reads
+        print(json.dumps(Scenario.preset(args.dump).to_dict(), indent=2))
+        return 0
+    rows = [(name, json.loads((SCENARIOS_DIR / f"{name}.json").read_text()).get("description", "")) for name in preset_names()]
+    if args.json:
+        print(json.dumps({"schema_version": JSON_SCHEMA_VERSION,
+                          "scenarios": [{"name": n, "description": d} for n, d in rows]}, indent=2))
+        return 0
+    for name, desc in rows:
         print(f"{name:24s} {desc}")
     return 0
 
@@ -265,8 +313,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="newton: safeguarded Newton on the table's bracket (default, fewest t_r evaluations); "
                         "improved: paper Alg. 4.2; bisection: Alg. 4.1; casadi: the NLP; auto: the search "
                         "with the NLP as a fallback when it cannot stand behind its answer")
-    s.add_argument("--timing", choices=("trapezoid", "ruckig"), default=None, help="override the scenario's timing law")
-    s.add_argument("--swivel", choices=("any", "cw", "ccw"), default=None, help="override the base turning rule")
+    _add_overrides(s)
     s.add_argument("--tol", type=float, default=1e-4, help="tolerance on |t_o - t_r| in s (default 1e-4)")
     s.add_argument("--at", type=float, default=None, metavar="S", help="instead of planning, assess a robot sent to belt point S [m]")
     s.add_argument("--formulation", default="endpoint", choices=FORMULATIONS, help="NLP formulation (methods casadi, auto)")
@@ -281,12 +328,13 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--method", default="improved", choices=("newton", "improved", "bisection"),
                     help="the search whose evaluations are drawn: improved (Alg. 4.2, default: the paper's "
                          "picture), bisection (Alg. 4.1) or newton (the planner's default)")
-    pl.add_argument("--timing", choices=("trapezoid", "ruckig"), default=None, help="override the scenario's timing law")
+    _add_overrides(pl)
     pl.add_argument("--tol", type=float, default=1e-4, help="tolerance on |t_o - t_r| in s (default 1e-4)")
     pl.add_argument("-o", "--output", required=True, metavar="FILE.png", help="image file to write (png, svg, pdf)")
     pl.set_defaults(func=_cmd_plot)
     c = sub.add_parser("compare", help="run every method on one scenario and print a table")
     c.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"preset name or JSON file (default {DEFAULT_SCENARIO})")
+    _add_overrides(c)
     c.add_argument("--tol", type=float, default=1e-4, help="tolerance on |t_o - t_r| in s (default 1e-4)")
     c.add_argument("--json", action="store_true", help="print the table as JSON")
     c.set_defaults(func=_cmd_compare)
@@ -308,13 +356,15 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--parquet", default=None, metavar="FILE.parquet", help="also write the records as Parquet (needs pyarrow)")
     v.set_defaults(func=_cmd_verify)
     sc = sub.add_parser("scenarios", help="list the shipped scenarios")
+    sc.add_argument("--json", action="store_true", help="print the list as JSON")
+    sc.add_argument("--dump", default=None, metavar="NAME", help="print preset NAME as a scenario file (a template)")
     sc.set_defaults(func=_cmd_scenarios)
     return p
 
 
 #: Options whose value is a number, possibly negative in scientific notation (argparse takes
 #: "-1e-3" for an option, not a value: it only knows plain negative numbers like "-0.001").
-_NUMBER_OPTIONS = ("--at", "--tol")
+_NUMBER_OPTIONS = ("--at", "--tol", "--speed", "--t-now")
 
 
 def _join_number_options(argv: list[str]) -> list[str]:

@@ -6,6 +6,7 @@ import bisect
 import math
 import time
 from dataclasses import replace
+from typing import Literal
 
 import numpy as np
 
@@ -18,6 +19,10 @@ from .solution import Mode, PointAssessment, PointMode, Solution, Status
 
 __all__ = ["plan", "assess", "search_window", "METHODS"]
 
+from intercept.optim.solve import Formulation, SolverName, WarmStart  # types only (no casadi at import)
+
+#: plan()'s methods as a type (editors and type checkers catch a typo).
+Method = Literal["newton", "improved", "bisection", "casadi", "auto"]
 SEARCH_METHODS = ("newton", "improved", "bisection")
 #: The default search: fewest t_r evaluations on benchmarks/bench_search.py, the same answers
 #: as Algorithms 4.1 / 4.2 on the dense-scan fuzz (tools/fuzz_dense.py).
@@ -275,12 +280,12 @@ def _distrust(scenario: Scenario, sol: Solution) -> str:
 
 def plan(
     scenario: Scenario,
-    method: str = "newton",
+    method: "Method" = "newton",
     tol: float = 1e-4,
     *,
-    formulation: str = "endpoint",
-    solver: str = "ipopt",
-    warm_start: str = "search",
+    formulation: "Formulation" = "endpoint",
+    solver: "SolverName" = "ipopt",
+    warm_start: "WarmStart" = "search",
     N: int = 40,
 ) -> Solution:
     """Earliest catch of the scenario's object.

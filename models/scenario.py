@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -30,6 +30,12 @@ SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
 
 #: Largest scenario file read [bytes].
 MAX_SCENARIO_BYTES = 1_000_000
+
+
+#: The scenario's options as types (editors and type checkers catch a typo).
+Swivel = Literal["any", "cw", "ccw"]
+TimingName = Literal["trapezoid", "ruckig"]
+BranchRule = Literal["any", "start"]
 
 
 def preset_names() -> tuple[str, ...]:
@@ -200,10 +206,10 @@ class Scenario:
         q0,
         *,
         t_now: float = 0.0,
-        swivel: str = "any",
-        timing: str = "trapezoid",
+        swivel: "Swivel" = "any",
+        timing: "TimingName" = "trapezoid",
         v0=None,
-        branch: str = "any",
+        branch: "BranchRule" = "any",
         name: str = "custom",
         description: str = "",
     ):
@@ -252,7 +258,14 @@ class Scenario:
 
     # ------------------------------------------------------------------ variants
     def replace(self, **changes) -> "Scenario":
-        """A copy with some constructor arguments changed (``timing="ruckig"``, ``swivel="cw"``, ...)."""
+        """A copy with some constructor arguments changed (``timing="ruckig"``, ``swivel="cw"``,
+        ``obj=ConveyedObject(...)`` for the next object: the arrival table and exact edges are
+        shared, so it plans in a fraction of the first plan's time; ``object=`` is accepted too,
+        as the JSON key is called)."""
+        if "object" in changes:
+            if "obj" in changes:
+                raise InvalidInput("Scenario.replace: give obj= or object=, not both")
+            changes["obj"] = changes.pop("object")
         args = dict(
             robot=self.robot, conveyor=self.conveyor, obj=self.obj, q0=self.q0, t_now=self.t_now,
             swivel=self.swivel, timing=self.timing, v0=self.v0, branch=self.branch, name=self.name,

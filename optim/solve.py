@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -38,6 +38,9 @@ from .result import NLPResult, NLPStatus
 
 __all__ = ["solve_rendezvous", "FORMULATIONS", "WARM_STARTS", "VIOLATION_TOL", "MAX_N", "COLD_STARTS"]
 
+Formulation = Literal["endpoint", "trajectory"]
+SolverName = Literal["ipopt", "sqp-osqp", "fatrop"]
+WarmStart = Literal["search", "cold"]
 FORMULATIONS = ("endpoint", "trajectory")
 WARM_STARTS = ("search", "cold")
 VIOLATION_TOL = 1e-6  # largest constraint violation accepted at a "solved" answer
@@ -258,9 +261,9 @@ def _freeze(a: np.ndarray) -> np.ndarray:
 
 def solve_rendezvous(
     scenario: Any,
-    formulation: str = "endpoint",
-    solver: str = "ipopt",
-    warm_start: str = "search",
+    formulation: "Formulation" = "endpoint",
+    solver: "SolverName" = "ipopt",
+    warm_start: "WarmStart" = "search",
     N: int = 40,
     match_belt_velocity: bool = False,
 ) -> NLPResult:

@@ -12,6 +12,8 @@ import pytest
 
 from conftest import preset
 
+from intercept import Scenario
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -213,3 +215,85 @@ def test_python_dash_m_and_version():
     assert r.returncode == 0 and "front-center" in r.stdout
     r = run("solve", "--help")
     assert "Alg. 4.2" in r.stdout
+
+
+# ------------------------------------------------------------------ conventions (issue 13)
+def test_what_if_overrides_match_an_edited_scenario(tmp_path):
+    import json as _json
+
+    d = Scenario.preset("front-center").to_dict()
+    d["conveyor"]["speed"] = 1.2
+    d["object"] = {"s_detect": -0.5, "t_detect": 0.1}
+    d["t_now"] = 0.05
+    f = tmp_path / "edited.json"
+    f.write_text(_json.dumps(d))
+    a = run("solve", "--speed", "1.2", "--detect", "-0.5", "0.1", "--t-now", "0.05", "--json")
+    b = run("solve", "--scenario", str(f), "--json")
+    assert a.returncode == 0 and b.returncode == 0, (a.stderr, b.stderr)
+    ja, jb = _json.loads(a.stdout), _json.loads(b.stdout)
+    assert ja["catch_time"] == pytest.approx(jb["catch_time"], abs=1e-12) and ja["s"] == pytest.approx(jb["s"], abs=1e-12)
+    for args, msg in [(("solve", "--speed", "0"), "--speed"), (("solve", "--speed", "-1e-3"), "--speed"),
+                      (("solve", "--detect", "1", "nan"), "t_detect"), (("solve", "--t-now", "inf"), "t_now")]:
+        r = run(*args)
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and msg in r.stderr, (args, r.stderr)
+
+
+def test_json_outputs_carry_schema_version_scenario_and_units():
+    import json as _json
+
+    for args in (("solve", "--json"), ("solve", "--at", "-0.3", "--json"), ("compare", "--json")):
+        r = run(*args)
+        assert r.returncode == 0, r.stderr
+        d = _json.loads(r.stdout)
+        assert d["schema_version"] == 1 and d["scenario"] == "front-center" and d["units"]["catch_time"] == "s", args
+    r = run("scenarios", "--json")
+    names = [x["name"] for x in _json.loads(r.stdout)["scenarios"]]
+    assert r.returncode == 0 and "front-center" in names and "too-fast" in names
+
+
+def test_scenarios_dump_is_a_template_that_loads_back(tmp_path):
+    r = run("scenarios", "--dump", "rear-center")
+    assert r.returncode == 0
+    f = tmp_path / "mine.json"
+    f.write_text(r.stdout)
+    a, b = run("solve", "--scenario", str(f), "--json"), run("solve", "--scenario", "rear-center", "--json")
+    import json as _json
+
+    ja, jb = _json.loads(a.stdout), _json.loads(b.stdout)
+    assert ja["catch_time"] == jb["catch_time"] and ja["q"] == jb["q"]
+    bad = run("scenarios", "--dump", "nope")
+    assert bad.returncode == 2 and "unknown preset 'nope'" in bad.stderr
+
+
+def test_replace_takes_object_as_the_json_key_is_named():
+    from intercept.exceptions import InvalidInput
+    from intercept.models import ConveyedObject
+
+    sc = Scenario.preset("front-center")
+    o = ConveyedObject(-0.5, 0.0)
+    assert sc.replace(object=o).obj == o == sc.replace(obj=o).obj
+    with pytest.raises(InvalidInput, match="not both"):
+        sc.replace(obj=o, object=o)
+    with pytest.raises(InvalidInput, match="fields: robot, conveyor, obj"):
+        sc.replace(objekt=o)
+
+
+def test_the_readme_lists_every_flag_of_the_cli():
+    from pathlib import Path
+
+    from intercept.cli import build_parser
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    section = readme[readme.index("## Command line"):readme.index("## Methods")]
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    missing = []
+    for name, p in sub.choices.items():
+        assert f"intercept {name}" in section, name
+        for action in p._actions:
+            for flag in action.option_strings:
+                if flag in ("-h", "--help"):
+                    continue
+                if flag not in section:
+                    missing.append(f"{name} {flag}")
+    assert not missing, missing
