@@ -97,6 +97,10 @@ def _cmd_solve(args) -> int:
 
     scenario = _apply_overrides(_load_scenario(args.scenario), args)
     if args.at is not None:
+        from .exceptions import InvalidInput
+
+        if args.method is not None:
+            raise InvalidInput(f"--at assesses the robot sent to one point: --method {args.method} does not apply (drop one)")
         a = assess(scenario, args.at, tol=args.tol)
         if args.json:
             print(json.dumps(_with_meta(a.to_dict(), scenario), indent=2))
@@ -110,7 +114,7 @@ def _cmd_solve(args) -> int:
         elif a.mode.value == "tracking":
             print(f"  late by         {_fmt(a.lateness, ' s')} (object {a.tracking_distance:.4f} m further on)")
         return 0
-    sol = plan(scenario, method=args.method, tol=args.tol, formulation=args.formulation, solver=args.solver,
+    sol = plan(scenario, method=args.method or "newton", tol=args.tol, formulation=args.formulation, solver=args.solver,
                warm_start=args.warm_start, N=args.N)
     if args.json:
         d = sol.to_dict()
@@ -151,10 +155,11 @@ def _cmd_plot(args) -> int:
     return 0
 
 
-def _compare_rows(scenario, tol):
-    """Every method on one scenario: the searches, each NLP formulation x available back end, auto."""
+def _compare_runs(scenario, methods: str | None):
+    """The (method, NLP options) runs of compare: every search, each NLP formulation x available
+    back end, auto; ``methods``: a comma-separated selection ("newton,casadi", "casadi endpoint/ipopt")."""
+    from .exceptions import InvalidInput
     from .optim import FORMULATIONS, available_solvers
-    from .planner import plan
 
     runs = [("newton", {}), ("improved", {}), ("bisection", {})]
     if scenario.timing == "trapezoid":  # the NLP models the trapezoid law only
@@ -162,12 +167,37 @@ def _compare_rows(scenario, tol):
             for solver in available_solvers():
                 runs.append(("casadi", {"formulation": formulation, "solver": solver}))
     runs.append(("auto", {}))
+    if methods is None:
+        return runs
+    wanted = [m.strip() for m in methods.split(",") if m.strip()]
+    picked = []
+    for w in wanted:
+        hit = [(m, kw) for m, kw in runs if w == m or w == (m if not kw else f"casadi {kw['formulation']}/{kw['solver']}")
+               or (kw and w == f"{kw['formulation']}/{kw['solver']}")]
+        if not hit:
+            known = sorted({m for m, _ in runs} | {f"{kw['formulation']}/{kw['solver']}" for m, kw in runs if kw})
+            raise InvalidInput(f"--methods: unknown method {w!r}; known: {', '.join(known)}")
+        picked += [h for h in hit if h not in picked]
+    if picked and picked[0][0] != "newton":
+        picked.insert(0, ("newton", {}))  # the reference the others are compared with
+    return picked
+
+
+def _compare_rows(scenario, tol, methods: str | None = None, progress: bool = False):
+    """Every (selected) method on one scenario, the default search first (the reference)."""
+    from .planner import plan
+
+    runs = _compare_runs(scenario, methods)
     from .verify import disagreement
 
     rows = []
     scenario.arrival_model.table()  # the arrival table, shared by every method (not in their counts)
     reference = None
-    for method, kw in runs:
+    for k, (method, kw) in enumerate(runs):
+        if progress:
+            name = method if not kw else f"casadi {kw['formulation']}/{kw['solver']}"
+            sys.stderr.write(f"\r[{k + 1}/{len(runs)}] {name:30s}")
+            sys.stderr.flush()
         sol = plan(scenario.replace(), method=method, tol=tol, **kw)
         reference = sol if reference is None else reference
         label = method if not kw else f"casadi {kw['formulation']}/{kw['solver']}"
@@ -189,7 +219,10 @@ def _compare_rows(scenario, tol):
 
 def _cmd_compare(args) -> int:
     scenario = _apply_overrides(_load_scenario(args.scenario), args)
-    rows = _compare_rows(scenario, args.tol)
+    progress = sys.stderr.isatty() and not args.quiet
+    rows = _compare_rows(scenario, args.tol, args.methods, progress)
+    if progress:
+        sys.stderr.write("\r" + " " * 50 + "\r")
     if args.json:
         print(json.dumps(_with_meta({"rows": rows}, scenario), indent=2))
         return 0
@@ -309,7 +342,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
     s = sub.add_parser("solve", help="plan the earliest catch of a scenario")
     s.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"preset name or JSON file (default {DEFAULT_SCENARIO})")
-    s.add_argument("--method", default="newton", choices=METHODS,
+    s.add_argument("--method", default=None, choices=METHODS,
                    help="newton: safeguarded Newton on the table's bracket (default, fewest t_r evaluations); "
                         "improved: paper Alg. 4.2; bisection: Alg. 4.1; casadi: the NLP; auto: the search "
                         "with the NLP as a fallback when it cannot stand behind its answer")
@@ -337,6 +370,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_overrides(c)
     c.add_argument("--tol", type=float, default=1e-4, help="tolerance on |t_o - t_r| in s (default 1e-4)")
     c.add_argument("--json", action="store_true", help="print the table as JSON")
+    c.add_argument("--methods", default=None, metavar="LIST",
+                   help="comma-separated methods to run, e.g. newton,improved,endpoint/fatrop (default: all)")
+    c.add_argument("--quiet", action="store_true", help="no progress line on stderr")
     c.set_defaults(func=_cmd_compare)
     v = sub.add_parser("verify", help="check the planner against a dense scan and the NLP on many scenarios")
     v.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"the scenario to vary (default {DEFAULT_SCENARIO})")

@@ -297,3 +297,16 @@ def test_the_readme_lists_every_flag_of_the_cli():
                 if flag not in section:
                     missing.append(f"{name} {flag}")
     assert not missing, missing
+
+
+def test_compare_methods_selection_and_at_with_method():
+    import json as _json
+
+    r = run("compare", "--methods", "improved,endpoint/fatrop", "--json")
+    assert r.returncode == 0, r.stderr
+    methods = [row["method"] for row in _json.loads(r.stdout)["rows"]]
+    assert methods[0] == "newton" and "improved" in methods and len(methods) == 3  # the reference first
+    bad = run("compare", "--methods", "brent")
+    assert bad.returncode == 2 and "unknown method 'brent'" in bad.stderr and "known:" in bad.stderr
+    at = run("solve", "--at", "0.1", "--method", "improved")
+    assert at.returncode == 2 and "--at" in at.stderr and len(at.stderr.strip().splitlines()) == 1
