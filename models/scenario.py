@@ -394,6 +394,15 @@ class Scenario:
             raise ScenarioFileError(f"scenario file {where!r} is not usable JSON: {str(exc).splitlines()[0]}") from None
         return cls.from_dict(data, base_dir=path.parent, default_name=path.stem)
 
+    @staticmethod
+    def json_schema() -> dict:
+        """The JSON Schema (draft 2020-12) of scenario files, shipped as
+        ``intercept/schema/scenario.schema.json``."""
+        import json
+        from importlib import resources
+
+        return json.loads(resources.files("intercept").joinpath("schema/scenario.schema.json").read_text())
+
     @classmethod
     def from_dict(cls, data: dict, *, base_dir: str | Path | None = None, default_name: str = "custom") -> "Scenario":
         """Build a scenario from a dict with the JSON file's schema.
