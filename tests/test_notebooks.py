@@ -56,3 +56,24 @@ def test_notebook_runs(path):
     elapsed = time.perf_counter() - start
     print(f"{path.name}: {elapsed:.1f} s")
     assert elapsed < BUDGET, f"{path.name} took {elapsed:.0f} s (budget {BUDGET:.0f} s)"
+
+
+SOURCES = sorted(NOTEBOOKS.glob("*.py"))
+
+
+def test_every_notebook_has_its_jupytext_source_and_matches_it():
+    """The .py files (Jupytext percent format) are the sources; each .ipynb is built from its
+    source by tools/sync_notebooks.py and must not drift from it."""
+    jupytext = pytest.importorskip("jupytext")
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("sync_notebooks", NOTEBOOKS.parent / "tools" / "sync_notebooks.py")
+    sync = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(sync)
+    assert {p.stem for p in SOURCES} == {p.stem for p in PATHS}
+    for source in SOURCES:
+        built = sync.build(source)
+        committed = nbformat.read(source.with_suffix(".ipynb"), as_version=4)
+        assert [(c.cell_type, c.source) for c in built.cells] == [(c.cell_type, c.source) for c in committed.cells], (
+            f"{source.name} and its .ipynb differ: run python tools/sync_notebooks.py")
+    del jupytext
