@@ -347,8 +347,10 @@ def plot_scenario(scenario: Scenario, method: str = "improved", *, ax=None, tol:
         outside = [(conv.s_min, window[0]), (window[1], conv.s_max)]
     else:
         outside = [(conv.s_min, conv.s_max)]
+    why = ("not searched: the object has passed it by t_now" if window is not None and window[0] > conv.s_min
+           else "not searched")
     for k, (a, b) in enumerate(o for o in outside if o[1] - o[0] > 1e-12):
-        ax.axvspan(a, b, color="0.5", alpha=0.18, lw=0, zorder=0, label="not searched" if k == 0 else None)
+        ax.axvspan(a, b, color="0.5", alpha=0.18, lw=0, zorder=0, label=why if k == 0 else None)
 
     bracket = details.get("bracket")
     if bracket is not None:
@@ -386,7 +388,10 @@ def plot_scenario(scenario: Scenario, method: str = "improved", *, ax=None, tol:
     _number_points(ax, points, placer)
 
     name = scenario.name if scenario.swivel == "any" else f"{scenario.name} (swivel {scenario.swivel} only)"
-    head = f"{name}: {_METHOD_LABELS.get(solution.method, solution.method)}, {solution.evaluations} evaluation{'' if solution.evaluations == 1 else 's'} of t_r"
+    setting = (f"{scenario.robot.name}, belt {scenario.conveyor.speed:g} m/s, {scenario.timing} timing"
+               + (", every branch" if scenario.branch == "any" else ", start branch"))
+    head = (f"{name} ({setting}): {_METHOD_LABELS.get(solution.method, solution.method)}, "
+            f"{solution.evaluations} evaluation{'' if solution.evaluations == 1 else 's'} of t_r")
     if solution.found:
         tail = (f"catch {solution.mode.value} at s = {solution.s:.4f} m, t = {solution.catch_time:.4f} s"
                 f" (tol {tol:g} s)")

@@ -194,3 +194,14 @@ def test_saving_uses_no_pyplot_and_leaves_the_backend_alone(tmp_path):
     )
     assert _run(code, tmp_path) == "True False"
     assert (tmp_path / "p.png").read_bytes().startswith(PNG_SIGNATURE)
+
+
+def test_the_title_names_robot_belt_speed_timing_law_and_branch_rule():
+    sc = preset("front-begin").replace(timing="ruckig")
+    fig = Figure()
+    ax = fig.add_subplot()
+    plot_scenario(sc, "improved", ax=ax)
+    title = ax.get_title()
+    assert "ur5" in title and "0.5 m/s" in title and "ruckig timing" in title and "start branch" in title
+    labels = [h.get_label() for h in ax.get_children() if hasattr(h, "get_label")]
+    assert any(lab.startswith("not searched: the object has passed it by t_now") for lab in labels)
