@@ -182,9 +182,19 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return out
 
 
-def _number_ranges(numbers: list[int]) -> str:
-    """``[1, 2, 3, 5]`` -> ``"1-3,5"`` (en dash)."""
+def _fmt_m(x: float) -> str:
+    """A belt coordinate for a label, without a ``-0.00``."""
+    v = round(float(x), 2)
+    return f"{0.0 if v == 0 else v:.2f}"
+
+
+def _number_ranges(numbers: list[int], most: int = 3) -> str:
+    """``[1, 2, 3, 5]`` -> ``"1-3,5"`` (en dash); more than ``most`` runs become
+    ``"2-25 (9)"``: the first and last of the heap and how many there are."""
     numbers = sorted(numbers)
+    runs = 1 + sum(1 for a, b in zip(numbers, numbers[1:]) if b != a + 1)
+    if runs > most:
+        return f"{numbers[0]}\u2013{numbers[-1]} ({len(numbers)})"
     parts, i = [], 0
     while i < len(numbers):
         j = i
@@ -282,7 +292,7 @@ def plot_arrival_curves(scenario: Scenario, solution: Solution | None = None, *,
         finite = np.isfinite(v)
         if not finite.all():
             runs = _runs(finite)
-            label += (f", reachable for s in [{s[runs[0][0]]:.2f}, {s[runs[0][1]]:.2f}] m" if len(runs) == 1
+            label += (f", reachable for s in [{_fmt_m(s[runs[0][0]])}, {_fmt_m(s[runs[0][1]])}] m" if len(runs) == 1
                       else ", with unreachable gaps")
         bottom, top = np.nanmin(_finite_or_nan(v)), np.nanmax(_finite_or_nan(v))
         if bottom > y_hi:
@@ -343,7 +353,7 @@ def plot_scenario(scenario: Scenario, method: str = "improved", *, ax=None, tol:
     if window is not None:
         for k, x in enumerate(window):
             ax.axvline(x, color="0.25", ls=":", lw=1.3, zorder=2,
-                       label=f"searched window [{window[0]:.3g}, {window[1]:.3g}] m" if k == 0 else None)
+                       label=f"searched window [{window[0]:.4f}, {window[1]:.4f}] m" if k == 0 else None)
         outside = [(conv.s_min, window[0]), (window[1], conv.s_max)]
     else:
         outside = [(conv.s_min, conv.s_max)]

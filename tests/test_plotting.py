@@ -205,3 +205,18 @@ def test_the_title_names_robot_belt_speed_timing_law_and_branch_rule():
     assert "ur5" in title and "0.5 m/s" in title and "ruckig timing" in title and "start branch" in title
     labels = [h.get_label() for h in ax.get_children() if hasattr(h, "get_label")]
     assert any(lab.startswith("not searched: the object has passed it by t_now") for lab in labels)
+
+
+def test_labels_stay_readable():
+    from intercept.plotting import _fmt_m, _number_ranges
+
+    assert _number_ranges([1, 2, 3, 5]) == "1\u20133,5"
+    assert _number_ranges([2, 17, 19, 21, 22, 23, 25, 30]) == "2\u201330 (8)"  # a heap, summarised
+    assert _fmt_m(-0.001) == "0.00" and _fmt_m(-0.1234) == "-0.12"
+    sc = preset("front-begin")
+    fig = Figure()
+    ax = fig.add_subplot()
+    _, _, sol = plot_scenario(sc, "improved", ax=ax)
+    labels = [h.get_label() for h in ax.get_lines()]
+    want = f"searched window [{sol.window[0]:.4f}, {sol.window[1]:.4f}] m"  # as the CLI prints it
+    assert want in labels
