@@ -114,8 +114,20 @@ def _cmd_solve(args) -> int:
         elif a.mode.value == "tracking":
             print(f"  late by         {_fmt(a.lateness, ' s')} (object {a.tracking_distance:.4f} m further on)")
         return 0
+    if args.trajectory is not None and Path(args.trajectory).suffix.lower() not in (".csv", ".json"):
+        from .exceptions import InvalidInput
+
+        raise InvalidInput(f"--trajectory {args.trajectory!r}: give a .csv or .json file name")
     sol = plan(scenario, method=args.method or "newton", tol=args.tol, formulation=args.formulation, solver=args.solver,
                warm_start=args.warm_start, N=args.N)
+    if args.trajectory is not None:
+        if not sol.found:
+            from .exceptions import InvalidInput
+
+            raise InvalidInput(f"--trajectory: no catch, so no trajectory ({sol.message})")
+        traj = sol.trajectory(args.dt)
+        traj.write(args.trajectory)
+        print(f"trajectory: {len(traj)} samples every {args.dt:g} s to {args.trajectory}", file=sys.stderr)
     if args.json:
         d = sol.to_dict()
         if not args.iterates:
@@ -148,6 +160,12 @@ def _cmd_plot(args) -> int:
 
     out = _output_path(args.output)  # checked before planning; ".png" appended if no extension
     scenario = _apply_overrides(_load_scenario(args.scenario), args)
+    if args.joints:
+        from .plotting import save_joint_plot
+
+        sol = save_joint_plot(scenario, out, dt=args.dt)
+        print(f"wrote {out}: {scenario.name}, joint trajectory of the catch at s = {sol.s:.4f} m, t = {sol.catch_time:.4f} s")
+        return 0
     sol = save_scenario_plot(scenario, out, method=args.method, tol=args.tol)
     where = f"catch at s = {sol.s:.4f} m, t = {sol.catch_time:.4f} s ({sol.mode.value})" if sol.found else "no solution"
     note = f" (no extension given: {args.output!r} saved as PNG)" if not Path(args.output).suffix else ""
@@ -355,6 +373,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("-N", type=int, default=40, help="intervals of the trajectory formulation (default 40)")
     s.add_argument("--json", action="store_true", help="print the result as JSON")
     s.add_argument("--iterates", action="store_true", help="with --json, include the search iterates")
+    s.add_argument("--trajectory", default=None, metavar="FILE.csv|FILE.json",
+                   help="write the catch's joint trajectory (approach and wait, sampled every --dt)")
+    s.add_argument("--dt", type=float, default=0.004, help="with --trajectory: sampling period [s] (default 0.004: 250 Hz)")
     s.set_defaults(func=_cmd_solve)
     pl = sub.add_parser("plot", help="draw t_r, t_o, the admissible region and the search (paper Fig. 3/5)")
     pl.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"preset name or JSON file (default {DEFAULT_SCENARIO})")
@@ -364,6 +385,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_overrides(pl)
     pl.add_argument("--tol", type=float, default=1e-4, help="tolerance on |t_o - t_r| in s (default 1e-4)")
     pl.add_argument("-o", "--output", required=True, metavar="FILE.png", help="image file to write (png, svg, pdf)")
+    pl.add_argument("--joints", action="store_true", help="draw the catch's joint trajectory (q, qd, qdd against their limits) instead")
+    pl.add_argument("--dt", type=float, default=0.004, help="with --joints: sampling period [s] (default 0.004)")
     pl.set_defaults(func=_cmd_plot)
     c = sub.add_parser("compare", help="run every method on one scenario and print a table")
     c.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"preset name or JSON file (default {DEFAULT_SCENARIO})")

@@ -98,6 +98,7 @@ def _solution_at(scenario: Scenario, s: float, mode: Mode, *, method, evaluation
         message=message,
         details=details,
         branch=(arr.branch if arr is not None else None) if branch is None else branch,
+        scenario=scenario,
     )
 
 

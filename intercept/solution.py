@@ -96,10 +96,40 @@ class Solution:
     message: str = ""
     details: dict = field(default_factory=dict, compare=False)
     branch: str | None = None
+    scenario: Any = field(default=None, compare=False, repr=False)  # the planned scenario (for trajectory())
 
     @property
     def found(self) -> bool:
         return self.status is Status.INTERCEPT
+
+    def __getstate__(self) -> dict:  # pickled without the scenario (robot models, locks, caches)
+        state = dict(self.__dict__)
+        state["scenario"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        for k, v in state.items():
+            object.__setattr__(self, k, v)
+
+    def trajectory(self, dt: float = 0.004):
+        """The executable motion of this catch, sampled every ``dt`` [s] (default 4 ms, a 250 Hz
+        controller cycle): the approach from the start state to ``q`` under the scenario's
+        timing law (the synchronised trapezoid, or Ruckig's own trajectory), then the wait at
+        ``q`` until ``catch_time``. A :class:`~intercept.models.trajectory.JointTrajectory`
+        (``t``, ``q``, ``qd``, ``qdd``, ``tool``, ``phase``; ``write("file.csv" | "file.json")``).
+
+        Raises:
+            InvalidInput: no catch, no scenario attached (a Solution built by hand), or a bad ``dt``.
+        """
+        from intercept.exceptions import InvalidInput
+        from intercept.models.trajectory import catch_trajectory
+
+        if not self.found:
+            raise InvalidInput(f"no catch to move to ({self.message})")
+        if self.scenario is None:
+            raise InvalidInput("this Solution carries no scenario (plan() attaches the one it planned; a pickled "
+                               "copy drops it): use intercept.models.trajectory.catch_trajectory(scenario, ...)")
+        return catch_trajectory(self.scenario, self.q, min(self.robot_arrival, self.catch_time), self.catch_time, dt)
 
     def to_dict(self) -> dict:
         """JSON-ready dict (numpy arrays become lists, non-finite floats become null)."""

@@ -37,6 +37,7 @@ __all__ = [
     "trapezoid_time",
     "trapezoid_reach",
     "trapezoid_reach_casadi",
+    "synchronised_trapezoid",
 ]
 
 #: Names accepted by :func:`make_timing`.
@@ -220,6 +221,54 @@ def trapezoid_reach_casadi(T: Any, v_max: Any, a_max: Any) -> Any:
     v = _limit("v_max", v_max)
     a = _limit("a_max", a_max)
     return casadi.if_else(T * a <= 2 * v, a * T**2 / 4, v * T - v**2 / a)
+
+
+def synchronised_trapezoid(q_from: Any, q_to: Any, duration: float, v_max: Any, a_max: Any, tau: Any):
+    """Per-joint trapezoids from rest at ``q_from`` to rest at ``q_to`` [rad], all ending at
+    ``duration`` [s]: each joint accelerates at its own ``a_max`` to the cruise velocity that makes
+    it arrive exactly then (``v = (a T - sqrt(a^2 T^2 - 4 a d)) / 2 <= v_max`` when ``duration``
+    is at least the joint's own trapezoid time; a joint given less time gets the triangle with the
+    acceleration it needs, ``4 d / T^2``, above its limit: callers pass the synchronised time).
+
+    Args:
+        tau: times [s] since the start, any shape, clipped to ``[0, duration]``.
+
+    Returns:
+        ``(q, qd, qdd)``, each of shape ``tau.shape + (n,)``: positions [rad], velocities
+        [rad/s], accelerations [rad/s^2] (the acceleration at a switch instant is the one after it).
+    """
+    q0 = np.asarray(q_from, dtype=float).reshape(-1)
+    q1 = np.asarray(q_to, dtype=float).reshape(-1)
+    vm = np.broadcast_to(np.asarray(v_max, dtype=float), q0.shape)
+    am = np.broadcast_to(np.asarray(a_max, dtype=float), q0.shape)
+    T = max(float(duration), 0.0)
+    t = np.clip(np.asarray(tau, dtype=float), 0.0, T)[..., None]
+    d = np.abs(q1 - q0)
+    sgn = np.sign(q1 - q0)
+    a = am.copy()
+    if T > 0.0:
+        disc = (a * T) ** 2 - 4.0 * a * d
+        short = disc < 0.0
+        a = np.where(short, 4.0 * d / T**2, a)
+        v = np.where(short, 0.5 * a * T, 0.5 * (a * T - np.sqrt(np.maximum(disc, 0.0))))
+        v = np.minimum(v, np.where(short, np.inf, vm))
+    else:
+        v = np.zeros_like(d)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta = np.where(a > 0.0, v / a, 0.0)
+    rise = t < ta
+    fall = t > T - ta
+    pos = np.where(rise, 0.5 * a * t**2, np.where(fall, d - 0.5 * a * (T - t) ** 2, 0.5 * a * ta**2 + v * (t - ta)))
+    vel = np.where(rise, a * t, np.where(fall, a * (T - t), v))
+    acc = np.where(rise, a, np.where(fall, -a, 0.0))
+    pos = np.where(d > 0.0, pos, 0.0)
+    vel = np.where(d > 0.0, vel, 0.0)
+    acc = np.where(d > 0.0, acc, 0.0)
+    at_end = t >= T
+    pos = np.where(at_end, d, pos)  # exactly the target at the end
+    vel = np.where(at_end, 0.0, vel)
+    acc = np.where(at_end, 0.0, acc)
+    return q0 + sgn * pos, sgn * vel, sgn * acc
 
 
 # --------------------------------------------------------------------------------------------

@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from intercept.models.timing import synchronised_trapezoid
+
 from .kinematics import branch_flags, rotation_error, tool_fk
 from .problem import NLPInstance, RendezvousProblem, TranscribedNLP, parameter_symbols, swivel_sign
 
@@ -36,45 +38,17 @@ __all__ = ["build_trajectory", "trapezoid_guess"]
 
 
 def trapezoid_guess(q0: np.ndarray, q_f: np.ndarray, duration: float, v_max: np.ndarray, a_max: np.ndarray, N: int):
-    """Synchronised trapezoid-like samples from ``q0`` to ``q_f`` [rad] in ``duration`` [s].
-
-    Each joint uses its own acceleration limit and the cruise velocity that makes it arrive at
-    ``duration`` (a triangle with a larger acceleration if the duration is too short for it).
+    """Synchronised trapezoid samples from ``q0`` to ``q_f`` [rad] in ``duration`` [s] at the
+    N + 1 nodes (:func:`~intercept.models.timing.synchronised_trapezoid`).
 
     Returns:
         ``(q, qd, a)``: node positions ``(N+1, n)``, node velocities ``(N+1, n)`` and interval
         accelerations ``(N, n)`` consistent with the velocities.
     """
-    q0, q_f = np.asarray(q0, float), np.asarray(q_f, float)
-    n = q0.size
     duration = max(float(duration), 1e-3)
     t = np.linspace(0.0, duration, N + 1)
-    q = np.empty((N + 1, n))
-    qd = np.empty((N + 1, n))
-    for j in range(n):
-        d = q_f[j] - q0[j]
-        dist, sgn = abs(d), np.sign(d)
-        a = a_max[j]
-        disc = (a * duration) ** 2 - 4.0 * a * dist
-        if disc >= 0.0:
-            v = 0.5 * (a * duration - np.sqrt(disc))
-        else:  # too short for this joint's a_max: triangle with the needed acceleration
-            a = 4.0 * dist / duration**2
-            v = 0.5 * a * duration
-        v = min(v, v_max[j])
-        ta = v / a if a > 0 else 0.0
-        for k, tk in enumerate(t):
-            if tk < ta:
-                pos, vel = 0.5 * a * tk**2, a * tk
-            elif tk <= duration - ta:
-                pos, vel = 0.5 * a * ta**2 + v * (tk - ta), v
-            else:
-                tr = duration - tk
-                pos, vel = dist - 0.5 * a * tr**2, a * tr
-            q[k, j] = q0[j] + sgn * pos
-            qd[k, j] = sgn * vel
-    h = duration / N
-    acc = np.diff(qd, axis=0) / h
+    q, qd, _ = synchronised_trapezoid(q0, q_f, duration, v_max, a_max, t)
+    acc = np.diff(qd, axis=0) / (duration / N)
     return q, qd, acc
 
 

@@ -1,0 +1,155 @@
+"""The executable motion of a planned catch: joint positions, velocities and accelerations
+sampled at a controller's cycle.
+
+:func:`catch_trajectory` samples the approach from the start state at ``t_now`` to the joint target
+(the synchronised trapezoid of :func:`~intercept.models.timing.synchronised_trapezoid` for the
+trapezoid law, Ruckig's own trajectory for the Ruckig law), then, when the robot is early, the wait
+at the target until the catch time. The tool position of every sample is Pinocchio's FK.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from intercept.exceptions import InvalidInput
+
+from .timing import synchronised_trapezoid
+
+__all__ = ["JointTrajectory", "catch_trajectory", "MAX_SAMPLES"]
+
+MAX_SAMPLES = 1_000_000  # samples of one trajectory (dt = 1e-5 s over 10 s)
+
+
+@dataclass(frozen=True, eq=False)
+class JointTrajectory:
+    """A sampled joint trajectory (arrays frozen).
+
+    Attributes:
+        t: sample times [s] on the scenario's clock, from ``t_now`` to the catch: every multiple of
+            ``dt`` after ``t_now``, plus the arrival and the catch instants exactly.
+        q, qd, qdd: joint positions [rad] (m for prismatic joints), velocities, accelerations,
+            shape ``(len(t), nq)``.
+        tool: tool position [m] of each sample, ``(len(t), 3)``.
+        phase: per sample, ``"approach"`` (moving to the target) or ``"wait"`` (at the target,
+            until the object arrives).
+        dt: the sampling period [s].
+        joint_names: the robot's joint names.
+        arrival, catch: when the robot reaches the target and when the catch happens [s].
+        timing: the timing law ("trapezoid" or "ruckig").
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    tool: np.ndarray
+    phase: tuple
+    dt: float
+    joint_names: tuple
+    arrival: float
+    catch: float
+    timing: str
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    def to_dict(self) -> dict:
+        """JSON-ready: ``units``, ``joint_names``, ``dt``, ``arrival``, ``catch``, ``timing`` and
+        the sample arrays as lists (``t``, ``q``, ``qd``, ``qdd``, ``tool``, ``phase``)."""
+        return {
+            "units": {"t": "s", "q": "rad", "qd": "rad/s", "qdd": "rad/s^2", "tool": "m", "dt": "s"},
+            "joint_names": list(self.joint_names), "dt": self.dt, "arrival": self.arrival, "catch": self.catch,
+            "timing": self.timing, "t": self.t.tolist(), "q": self.q.tolist(), "qd": self.qd.tolist(),
+            "qdd": self.qdd.tolist(), "tool": self.tool.tolist(), "phase": list(self.phase),
+        }
+
+    def write(self, path: str | Path) -> Path:
+        """Write the samples to ``path``: ``.csv`` (one row per sample, a header naming every
+        column with its unit) or ``.json`` (:meth:`to_dict`).
+
+        Raises:
+            InvalidInput: another extension.
+        """
+        path = Path(path)
+        ext = path.suffix.lower()
+        if ext == ".json":
+            path.write_text(json.dumps(self.to_dict()))
+            return path
+        if ext != ".csv":
+            raise InvalidInput(f"trajectory file {str(path)!r}: give a .csv or .json file name")
+        names = list(self.joint_names)
+        header = (["t [s]"] + [f"q_{n} [rad]" for n in names] + [f"qd_{n} [rad/s]" for n in names]
+                  + [f"qdd_{n} [rad/s^2]" for n in names] + ["tool_x [m]", "tool_y [m]", "tool_z [m]", "phase"])
+        with path.open("w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(header)
+            for k in range(len(self)):
+                w.writerow([repr(float(self.t[k]))] + [repr(float(x)) for x in self.q[k]] + [repr(float(x)) for x in self.qd[k]]
+                           + [repr(float(x)) for x in self.qdd[k]] + [repr(float(x)) for x in self.tool[k]] + [self.phase[k]])
+        return path
+
+
+def _freeze(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def catch_trajectory(scenario: Any, q_target: Any, arrival: float, catch: float, dt: float = 0.004) -> JointTrajectory:
+    """The sampled motion of a catch: from the scenario's start state at ``t_now`` to
+    ``q_target`` by ``arrival`` [s] under its timing law, then at rest until ``catch`` [s].
+
+    Raises:
+        InvalidInput: ``dt`` not a positive finite number, more than :data:`MAX_SAMPLES` samples,
+            or ``arrival`` not between ``t_now`` and ``catch``.
+    """
+    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating, np.integer)):
+        raise InvalidInput(f"dt = {dt!r} must be a sampling period in s (a number)")
+    dt = float(dt)
+    if not (dt > 0.0 and math.isfinite(dt)):
+        raise InvalidInput(f"dt = {dt!r} s must be a positive finite sampling period")
+    t0 = float(scenario.t_now)
+    arrival, catch = float(arrival), float(catch)
+    if not (t0 - 1e-12 <= arrival <= catch + 1e-12):
+        raise InvalidInput(f"arrival {arrival!r} s must lie between t_now {t0!r} s and the catch {catch!r} s")
+    arrival = min(max(arrival, t0), catch)
+    n = int(math.floor((catch - t0) / dt + 1e-9)) + 1
+    if n + 2 > MAX_SAMPLES:
+        raise InvalidInput(f"dt = {dt!r} s gives {n} samples over {catch - t0:.6g} s (at most {MAX_SAMPLES}): use a larger dt")
+    grid = t0 + dt * np.arange(n)
+    t = np.unique(np.concatenate([grid[grid < catch - 1e-12], [arrival, catch]]))
+    robot = scenario.robot
+    nq = robot.nq
+    qf = np.asarray(q_target, dtype=float)
+    tau = t - t0
+    duration = arrival - t0
+    moving = tau <= duration + 1e-12
+    q = np.tile(qf, (t.size, 1))
+    qd = np.zeros((t.size, nq))
+    qdd = np.zeros((t.size, nq))
+    if scenario.timing == "ruckig":
+        from .timing import make_timing
+
+        law = make_timing("ruckig", robot.v_max, robot.a_max, robot.j_max)
+        traj = law.trajectory(scenario.q0, qf, scenario.v0)
+        scale = 1.0
+        if traj.duration > 0 and abs(traj.duration - duration) > 1e-9:
+            scale = traj.duration / duration if duration > 0 else 1.0  # a longer approach: stretched in time
+        for k in np.nonzero(moving)[0]:
+            p, v, a = traj.at_time(min(tau[k] * scale, traj.duration))
+            q[k], qd[k], qdd[k] = p, np.asarray(v) * scale, np.asarray(a) * scale**2
+        q[moving & (tau >= duration - 1e-12)] = qf
+    else:
+        qm, vm, am = synchronised_trapezoid(scenario.q0, qf, duration, robot.v_max, robot.a_max, tau[moving])
+        q[moving], qd[moving], qdd[moving] = qm, vm, am
+    tool = np.array([robot.tool_position(row) for row in q])
+    phase = tuple("approach" if tk < duration - 1e-12 else "wait" for tk in tau)
+    return JointTrajectory(_freeze(t), _freeze(q), _freeze(qd), _freeze(qdd), _freeze(tool), phase, dt,
+                           tuple(robot.joint_names), arrival, catch, scenario.timing)
