@@ -21,7 +21,7 @@ from .arrival import BRANCH_RULES, SWIVEL_DIRECTIONS, ArrivalModel, RobotArrival
 from ._checks import float_vector, path_arg, regular_file, show_value
 from .conveyor import T_LIMIT, ConveyedObject, Conveyor, bounded_real
 from .ik import AnalyticBranchIK, NumericBranchIK
-from .robot import Robot, shipped_robots
+from .robot import ROBOTS_DIR, Robot, shipped_robots
 from .timing import TIMING_LAWS, make_timing
 
 __all__ = ["Scenario", "SCENARIOS_DIR", "preset_names"]
@@ -44,6 +44,8 @@ def preset_names() -> tuple[str, ...]:
 
 
 #: Keys a scenario file may hold, per level (the README's schema); anything else is refused.
+#: A robot.urdf value starting with this names a URDF shipped with the package.
+SHIPPED_PREFIX = "package://intercept/robots/"
 TOP_KEYS = ("name", "description", "robot", "q0", "t_now", "conveyor", "object", "swivel", "branch", "timing", "start_velocity")
 CONVEYOR_KEYS = ("origin", "direction", "speed", "window", "grasp_height", "grasp_yaw")
 OBJECT_KEYS = ("s_detect", "t_detect")
@@ -431,9 +433,17 @@ class Scenario:
             urdf_text = _get(robot_spec, "urdf", "robot", str)
             if urdf_text == "":
                 raise ScenarioFileError("key robot.urdf is an empty URDF path")
-            urdf = Path(urdf_text)
-            if not urdf.is_absolute() and base_dir is not None:
-                urdf = Path(base_dir) / urdf
+            if urdf_text.startswith(SHIPPED_PREFIX):
+                # a URDF shipped with the package, ROS-style: package://intercept/robots/irb120.urdf
+                rel = urdf_text[len(SHIPPED_PREFIX):]
+                urdf = ROBOTS_DIR / rel
+                if "/" in rel or "\\" in rel or not urdf.is_file():
+                    shipped = ", ".join(f"{SHIPPED_PREFIX}{p.name}" for p in sorted(ROBOTS_DIR.glob("*.urdf")))
+                    raise ScenarioFileError(f"key robot.urdf: no shipped URDF {urdf_text!r}; shipped: {shipped}")
+            else:
+                urdf = Path(urdf_text)
+                if not urdf.is_absolute() and base_dir is not None:
+                    urdf = Path(base_dir) / urdf
             q_lo = q_hi = None
             if "position_limits" in robot_spec:
                 pl = robot_spec["position_limits"]

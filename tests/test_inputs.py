@@ -478,3 +478,22 @@ def test_urdf_path_that_is_a_directory_or_empty(tmp_path, capfd):
         Robot.from_urdf("", "tool0", a_max=1.0)
     with pytest.raises(InvalidInput, match="is a directory, not a URDF file"):
         Robot.from_urdf(tmp_path, "tool0", a_max=1.0)
+
+
+def test_the_example_loads_from_any_folder_through_its_package_urdf(tmp_path):
+    import json as _json
+    import shutil
+
+    from intercept import Scenario, plan
+    from intercept.exceptions import ScenarioFileError
+
+    src = Path(__file__).resolve().parent.parent / "examples" / "irb120-belt.json"
+    copy = tmp_path / "cell.json"
+    shutil.copy(src, copy)  # far from the checkout's models/robots
+    sc = Scenario.from_file(copy)
+    assert sc.robot.name == "irb120" and plan(sc).found
+    d = _json.loads(src.read_text())
+    for bad in ("package://intercept/robots/nope.urdf", "package://intercept/robots/../robots/ur5.urdf"):
+        d["robot"]["urdf"] = bad
+        with pytest.raises(ScenarioFileError, match="shipped: package://intercept/robots/irb120.urdf"):
+            Scenario.from_dict(d)
