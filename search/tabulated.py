@@ -25,7 +25,7 @@ from .bisection import Evaluator, check_common
 from .bracket import _INVPHI, _XTOL, METHODS, search_phase
 from .result import CrossingResult, SearchStatus
 
-__all__ = ["first_crossing_tabulated", "dip_cells", "golden_until_nonnegative", "dip_bound"]
+__all__ = ["first_crossing_tabulated", "dip_cells", "golden_until_nonnegative"]
 
 
 def dip_cells(xs: Sequence[float], g: Sequence[float], t: Optional[Sequence[float]] = None) -> List[Tuple[int, int]]:
@@ -73,36 +73,14 @@ def dip_cells(xs: Sequence[float], g: Sequence[float], t: Optional[Sequence[floa
     return sorted(set(out))
 
 
-def dip_bound(points: Sequence[Tuple[float, float]]) -> float:
-    """An upper bound of ``max f`` over the span of ``points`` (``(x, f(x))``, x increasing) for
-    the dip model: f unimodal, concave where it increases (t_r falling into its valley), convex
-    where it decreases (t_r increasing concave: the trapezoid time grows like a square root).
-    The maximum m lies between the neighbours of the best probe p_j; the probes p_{j-2}, p_{j-1}
-    lie on the concave rising part, so f(m) is below their secant's extension, which at most
-    reaches its value at p_{j+1} (at p_j when p_j is the last point). ``inf`` when the best
-    probe has fewer than two probes left of it (or their secant falls: outside the model)."""
-    fs = [p[1] for p in points]
-    if not fs or not all(math.isfinite(v) for v in fs):
-        return math.inf
-    j = max(range(len(fs)), key=fs.__getitem__)
-    if j < 2:
-        return math.inf
-    (x0, f0), (x1, f1) = points[j - 2], points[j - 1]
-    slope = (f1 - f0) / (x1 - x0)
-    if slope < 0.0:
-        return math.inf
-    right = points[j + 1][0] if j + 1 < len(points) else points[j][0]  # the best probe is the last: m <= it
-    return max(fs[j], f1 + slope * (right - x1))
-
-
 def golden_until_nonnegative(f: Callable[[float], float], a: float, b: float, xtol: float,
                              slope: float = math.inf, f_a: Optional[float] = None,
                              f_b: Optional[float] = None) -> Tuple[Optional[float], dict]:
     """Golden-section search for the maximum of ``f`` on ``[a, b]``, stopped at the first probe
-    where ``f >= 0``, when the bracket is narrower than ``xtol``, when even ``slope`` (a bound
-    of |f'|) cannot lift the best value found above 0 over what is left of the bracket, or when
-    under the dip model f cannot reach 0 between the probes (:func:`dip_bound`, with ``f_a`` and
-    ``f_b`` the known end values).
+    where ``f >= 0``, when the bracket is narrower than ``xtol``, or when even ``slope`` (a bound
+    of |f'|) cannot lift the best value found above 0 over what is left of the bracket. (No bound
+    from the probes' values alone: near t_r's valley t_o - t_r can be convex or concave on either
+    side, so a dip narrower than the probes' spacing stays possible until ``xtol``.)
 
     Returns ``(x, probes)``: the earliest probe with ``f(x) >= 0`` (None if none), and every
     probe's value (``{x: f(x)}``; ``a`` and ``b`` included if their values are given)."""
@@ -117,9 +95,6 @@ def golden_until_nonnegative(f: Callable[[float], float], a: float, b: float, xt
         if ok:
             return ok[0], probes
         if hi - lo <= xtol or not lo < c < d < hi or max(probes[c], probes[d]) + slope * (hi - lo) < 0.0:
-            return None, probes
-        pts = sorted((x, v) for x, v in probes.items() if math.isfinite(v))
-        if f_a is not None and f_b is not None and len(pts) == len(probes) and dip_bound(pts) < 0.0:
             return None, probes
         if probes[c] >= probes[d]:
             hi, d = d, c

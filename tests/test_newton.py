@@ -1,11 +1,12 @@
-"""The safeguarded Newton search (``method="newton"``, plan()'s default), the dip model's bound,
+"""The safeguarded Newton search (``method="newton"``, plan()'s default), the sub-grid dip search,
 and the derivative dt_r/ds it uses, against independent references: scipy's brentq on the same
-brackets, central differences of t_r, dense sampling of the dip model.
+brackets, central differences of t_r, dense scans.
 """
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ from scipy.optimize import brentq
 
 from intercept import Scenario, plan, preset_names
 from intercept.search import SearchStatus, bisection, improved_bisection, newton
-from intercept.search.tabulated import dip_bound, golden_until_nonnegative
+from intercept.search.tabulated import golden_until_nonnegative
 
 TOL = 1e-4
 
@@ -83,36 +84,28 @@ def test_no_sign_change_is_reported():
     assert r.status is SearchStatus.NO_SIGN_CHANGE and r.root is None
 
 
-def test_dip_bound_is_an_upper_bound_under_the_dip_model():
-    # f concave where it rises, convex where it falls (t_r's valley: falling, then rising like a
-    # square root): the bound from any probes is never below the true maximum
-    rng = np.random.default_rng(11)
-    for _ in range(400):
-        m = float(rng.uniform(0.05, 0.95))
-        top = float(rng.uniform(-0.05, 0.01))
-        k1, k2 = float(rng.uniform(0.1, 3)), float(rng.uniform(0.1, 3))
-        p1 = float(rng.uniform(1.0, 2.5))  # (m - x)^p1, p1 >= 1: concave rise
-        p2 = float(rng.uniform(0.3, 1.0))  # (x - m)^p2, p2 <= 1: convex fall
-
-        def f(x):
-            return top - k1 * (m - x) ** p1 if x <= m else top - k2 * (x - m) ** p2
-
-        xs = np.sort(rng.uniform(0.0, 1.0, int(rng.integers(3, 9))))
-        pts = [(float(x), f(float(x))) for x in xs]
-        true_max = max(f(x) for x in np.linspace(xs[0], xs[-1], 20001))
-        assert dip_bound(pts) >= true_max - 1e-12
-
-
-def test_golden_dip_search_finds_narrow_dips_and_stops_early_without_one():
+def test_golden_dip_search_finds_a_narrow_dip():
     # a dip reaching 1e-5 above 0 at x = 0.0545 in a 3 cm cell is found
     def dip(top):
         return lambda x: top - 0.35 * (0.0545 - x) if x <= 0.0545 else top - 1.6 * (x - 0.0545) ** 0.8
     f = dip(1e-5)
     x, probes = golden_until_nonnegative(f, 0.03, 0.06, 1e-7, f_a=f(0.03), f_b=f(0.06))
     assert x is not None and f(x) >= 0.0
-    g = dip(-2e-3)
-    x, probes = golden_until_nonnegative(g, 0.03, 0.06, 1e-7, f_a=g(0.03), f_b=g(0.06))
-    assert x is None and len(probes) <= 12  # the bound stops it (a plain golden search: ~37 probes)
+
+
+def test_a_dip_window_of_micrometres_is_found():
+    # a review's case: t_o clears t_r's valley on 8 um of belt only; a bound from the probes'
+    # values (t_o - t_r concave where it rises) stopped the dip search before it (wrong model)
+    import json
+
+    sc = Scenario.from_dict(json.loads((Path(__file__).resolve().parent / "data" / "review" / "dip-8um.json").read_text()))
+    xs = np.linspace(-0.4, 0.4, 200001)
+    c1, c2 = sc.object_line
+    ok = np.nonzero(sc.robot_arrival_times(xs) <= c1 * xs + c2)[0]
+    assert ok.size >= 1  # the dense scan sees it
+    for method in ("newton", "improved"):
+        sol = plan(sc.replace(), method=method)
+        assert sol.found and sol.s <= xs[ok[0]] + 1e-6
 
 
 @pytest.mark.parametrize("name", ["front-center", "rear-center-any-branch", "front-begin", "front-end"])
