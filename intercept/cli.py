@@ -341,7 +341,10 @@ def _cmd_verify(args) -> int:
         if args.parquet or args.report:
             from .verify import read_records, save_report, write_parquet
 
-            records = read_records(args.output)
+            from .verify import _hash
+
+            wanted = {(k, _hash(d)) for k, d in items}
+            records = [r for r in read_records(args.output) if (r["index"], r["hash"]) in wanted]  # this batch
             if args.parquet:
                 print(f"parquet: {write_parquet(records, args.parquet)}")
             if args.report:

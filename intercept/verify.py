@@ -221,6 +221,9 @@ def verify_scenario(d: dict, index: int = 0, *, dense_points: int = DENSE_POINTS
         rec["planner"] = {"found": sol.found, "mode": sol.mode.value if sol.found else None, "s": sol.s,
                           "catch_time": sol.catch_time, "method": sol.method, "evaluations": sol.evaluations,
                           "message": "" if sol.found else sol.message}
+        if sol.found:  # its own point admissible, by a fresh scenario's t_r (not the plan's records)
+            fresh = sc.replace()
+            rec["planner"]["admissible"] = bool(fresh.robot_arrival_time(sol.s) <= fresh.object_arrival_time(sol.s) + 1e-4)
         t0 = time.perf_counter()
         rec["dense"] = _dense(sc.replace(), dense_points)
         timing["dense_s"] = time.perf_counter() - t0
@@ -252,18 +255,22 @@ def judge_record(planner: dict, dense: dict, nlp: dict | None, tol: float = AGRE
 
     * "planner missed a catch": a reference catches, the planner does not;
     * "planner late": the planner's catch is later than the earliest reference by more than ``tol``;
-    * "NLP failed": the planner and the scan agree but the NLP found nothing where they catch;
-    * "agree": otherwise (``confirmed`` False where only the planner catches: a catch narrower than
-      the scan's spacing that the NLP's starts missed).
+    * "NLP failed": the scan catches but the NLP found nothing;
+    * "error": the planner's catch is not admissible at its own point (``planner["admissible"]``
+      False: t_r > t_o + tol there, checked by a fresh t_r evaluation);
+    * "agree": otherwise (``confirmed`` False where only the planner catches: a window narrower
+      than the scan's spacing that the NLP's starts missed too).
     """
     refs = [x["catch_time"] for x in (dense, nlp) if x is not None and x["found"]]
     ref = min(refs) if refs else None
     regret = (planner["catch_time"] - ref) if (planner["found"] and ref is not None) else None
-    if ref is not None and not planner["found"]:
+    if planner.get("admissible") is False:
+        verdict = "error"  # the planner's catch is not a catch: t_r > t_o at its point
+    elif ref is not None and not planner["found"]:
         verdict = "planner missed a catch"
     elif regret is not None and regret > tol:
         verdict = "planner late"
-    elif nlp is not None and not nlp["found"] and (planner["found"] or dense["found"]):
+    elif nlp is not None and not nlp["found"] and dense["found"]:
         verdict = "NLP failed"
     else:
         verdict = "agree"
@@ -301,19 +308,23 @@ def read_records(path: str | Path, *, repair: bool = False) -> list[dict]:
     for line in data.splitlines(keepends=True):
         end = pos + len(line)
         pos = end
-        if not line.endswith(b"\n"):
-            break
         try:
             rec = json.loads(line)
-        except ValueError:
-            break
-        if isinstance(rec, dict) and "index" in rec and "hash" in rec:
+        except ValueError:  # a line cut short (a killed run), perhaps with a later run's record glued on
+            rec = None
+        if line.endswith(b"\n") and isinstance(rec, dict) and "index" in rec and "hash" in rec:
             out.append(rec)
             good_end = end
     if repair and good_end < len(data):
         with path.open("r+b") as f:
             f.truncate(good_end)
-    return out
+    seen, unique = set(), []
+    for rec in out:  # the same scenario twice (two plain runs into one file): the first counts
+        key = (rec["index"], rec["hash"])
+        if key not in seen:
+            seen.add(key)
+            unique.append(rec)
+    return unique
 
 
 @dataclass

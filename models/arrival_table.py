@@ -642,10 +642,11 @@ class TableMixin:
         hit = table.located.get(ck)
         if hit is not None:
             return hit[0], 0, hit[1]
-        x, spent = self.locate_edge(piece, side, table)
-        rec = self.arrival_on(x, piece.key)  # the search's last "on" point: a cache hit
+        n0 = self.evaluations
+        x, _ = self.locate_edge(piece, side, table)
+        rec = self.arrival_on(x, piece.key)  # usually the search's last "on" point (cached)
         table.located[ck] = (x, rec.duration if rec.reachable else None)
-        return x, spent, table.located[ck][1]
+        return x, self.evaluations - n0, table.located[ck][1]  # every point evaluated here
 
     def locate_edge(self, piece: Piece, side: str, table: ArrivalTable, xtol: float = EDGE_XTOL) -> tuple[float, int]:
         """The exact end of ``piece`` on ``side`` ("left"/"right") to ``xtol`` [m]: the last

@@ -248,10 +248,12 @@ def synchronised_trapezoid(q_from: Any, q_to: Any, duration: float, v_max: Any, 
     a = am.copy()
     if T > 0.0:
         disc = (a * T) ** 2 - 4.0 * a * d
-        short = disc < 0.0
+        v = 0.5 * (a * T - np.sqrt(np.maximum(disc, 0.0)))
+        # less time than the joint's own trapezoid needs (no real cruise velocity, or one above
+        # v_max): the triangle with the acceleration it takes, above the limit
+        short = (disc < 0.0) | (v > vm)
         a = np.where(short, 4.0 * d / T**2, a)
-        v = np.where(short, 0.5 * a * T, 0.5 * (a * T - np.sqrt(np.maximum(disc, 0.0))))
-        v = np.minimum(v, np.where(short, np.inf, vm))
+        v = np.where(short, 0.5 * a * T, v)
     else:
         v = np.zeros_like(d)
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -259,3 +259,14 @@ def test_every_preset_is_listed_and_loads():
     for n in preset_names():
         assert preset(n).name == n
         assert math.isfinite(preset(n).object_arrival_time(0.0))
+
+
+def test_edge_evaluations_add_up_on_a_shared_table():
+    # every point a plan evaluates is in one of its phases: bracket, search or exact edges
+    for name in ("rear-center-ccw", "rear-center-any-branch", "front-begin"):
+        base = Scenario.preset(name)
+        for method in ("newton", "improved", "bisection"):
+            sol = plan(base.replace(), method=method)
+            d = sol.details
+            ph = d.get("iterate_phases", [])
+            assert d["search_evaluations"] == ph.count("bracket") + ph.count("search") + d.get("edge_evaluations", 0), (name, method)

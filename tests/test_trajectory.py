@@ -144,3 +144,15 @@ def test_cli_writes_the_trajectory_and_the_joint_plot(tmp_path):
     png = tmp_path / "j.png"
     r = subprocess.run(_cli("plot", "--joints", "-o", str(png)), capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and png.stat().st_size > 10_000, r.stderr
+
+
+def test_synchronised_trapezoid_given_too_little_time_is_a_consistent_triangle():
+    from intercept.models.timing import synchronised_trapezoid
+
+    q0, q1, v, a = np.array([0.0]), np.array([2.0]), np.array([1.0]), np.array([4.0])
+    own = float(trapezoid_time(2.0, 1.0, 4.0))  # 2.25 s, with a cruise at 1 rad/s
+    T = 0.9 * own
+    tau = np.linspace(0.0, T, 2001)
+    q, qd, qdd = synchronised_trapezoid(q0, q1, T, v, a, tau)
+    assert q[-1, 0] == 2.0 and np.all(np.diff(q[:, 0]) >= -1e-15)  # monotone, no jump
+    np.testing.assert_allclose(np.trapezoid(qd[:, 0], tau), 2.0, atol=1e-5)  # velocities integrate to it

@@ -235,3 +235,25 @@ def test_cli_parquet_without_pyarrow_is_a_clear_error(tmp_path, monkeypatch):
     from intercept.cli import main
 
     assert main(["verify", "--count", "2", "-o", str(tmp_path / "o.jsonl"), "--parquet", str(tmp_path / "o.parquet")]) == 2
+
+
+def test_review_verdicts_and_records():
+    found = lambda t, **k: {"found": True, "catch_time": t, **k}  # noqa: E731
+    none = {"found": False, "catch_time": None}
+    r = judge_record(found(1.0), none, none)  # only the planner catches: unconfirmed, not the NLP's fault
+    assert r["verdict"] == "agree" and not r["confirmed"]
+    assert judge_record(found(0.1, admissible=False), found(1.0), found(1.0))["verdict"] == "error"
+    assert judge_record(none, found(1.0), none)["verdict"] == "planner missed a catch"
+
+
+def test_read_records_skips_a_glued_line_and_counts_a_scenario_once(tmp_path):
+    batch = _batch(3)
+    out = tmp_path / "o.jsonl"
+    verify(batch, out)
+    lines = out.read_text().splitlines(keepends=True)
+    # a killed run's cut line with the next run's first record glued on, then that run's others
+    out.write_text(lines[0] + lines[1][:40] + lines[1] + lines[2] + lines[0])
+    recs = read_records(out)
+    assert sorted(r["index"] for r in recs) == [0, 2]  # the glued line is skipped, index 0 counted once
+    summary = verify(batch, out, resume=True)
+    assert summary.records == 3 and sorted(r["index"] for r in read_records(out)) == [0, 1, 2]
