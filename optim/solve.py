@@ -83,7 +83,9 @@ def _search_start(scenario: Any) -> tuple[list[dict], int]:
         return [], sol.evaluations
     q = np.array(sol.q, dtype=float)
     direction = _direction_of(scenario, q)
-    return [{"direction": _bounds_direction(scenario, direction), "label": _label_of(scenario, sol.s, q),
+    key = sol.details.get("curve_key")  # (branch label, direction) of the curve it lies on: free
+    label = (None if key[0] < 0 else int(key[0])) if key is not None else _label_of(scenario, sol.s, q)
+    return [{"direction": _bounds_direction(scenario, direction), "label": label,
              "guess": (float(sol.catch_time), q), "source": "search"}], sol.evaluations
 
 
