@@ -111,6 +111,21 @@ def _no_solution(method, t0, window, message, evaluations=0, iterations=0, detai
     )
 
 
+def _path_end(scenario: Scenario, table, pc, s_a: float, q_a, s_stop: float) -> float:
+    """How far along the belt the tool can follow it on piece ``pc`` (from its point ``s_a``,
+    ``q_a``), up to ``s_stop`` and the tracking window's end (:func:`~intercept.models.hold.path_end`);
+    kept in the table (it depends on the robot, belt and start state only)."""
+    from intercept.models.hold import path_end
+
+    conv = scenario.conveyor
+    s_stop = min(s_stop, conv.s_max)
+    ck = ("hold-path", pc.key, pc.first, pc.last, float(s_a), float(s_stop))
+    hit = table.located.get(ck)
+    if hit is None:
+        hit = table.located[ck] = path_end(scenario.robot, conv, q_a, s_a, s_stop)
+    return hit
+
+
 def _search_pieces(scenario: Scenario, window: tuple[float, float]):
     """The arrival model's pieces inside ``window`` as plain search pieces (curve callables,
     tabulated values, exact-edge locators), and whether the table was built by this call."""
@@ -121,6 +136,10 @@ def _search_pieces(scenario: Scenario, window: tuple[float, float]):
     t_now = scenario.t_now
     out = []
     i_lo, i_hi = bisect.bisect_left(sn, lo), bisect.bisect_right(sn, hi)  # nodes within the window
+    # A hold of grasp_hold seconds follows the belt from the catch: the catch must leave it
+    # inside its piece (a piece ends where the arm stops reaching, a joint meets its limit or
+    # the belt's velocity needs more than a joint's limit) and inside the tracking window.
+    travel = scenario.conveyor.speed * scenario.grasp_hold
     for pc in table.pieces:
         def t_r(x, key=pc.key):
             return am.arrival_on(x, key).time
@@ -134,10 +153,19 @@ def _search_pieces(scenario: Scenario, window: tuple[float, float]):
             return x, n, (t_now + dur if dur is not None and x == e else None)
 
         if pc.island:
-            if pc.hi_exact <= lo or pc.lo_exact >= hi:
+            top = min(hi, pc.hi_exact)
+            if travel > 0.0:
+                if pc.probe is None or pc.hi_exact <= lo:
+                    continue
+                rec = am.arrival_on(pc.probe, pc.key)
+                if not rec.reachable:
+                    continue
+                top = min(top, _path_end(scenario, table, pc, pc.probe, rec.q, top + travel) - travel)
+            if top <= lo or pc.lo_exact >= top:
                 continue
+            probe = pc.probe if pc.probe is not None and pc.probe <= top else None
             out.append(SearchPiece(t_r, [], [], max(lo, pc.lo_exact), max(lo, pc.lo_exact), None,
-                                   min(hi, pc.hi_exact), min(hi, pc.hi_exact), None, probe=pc.probe, tag=pc, dt_r=dt_r))
+                                   top, top, None, probe=probe, tag=pc, dt_r=dt_r))
             continue
         left_out = sn[pc.left_out] if pc.left_out is not None else -math.inf
         right_out = sn[pc.right_out] if pc.right_out is not None else math.inf
@@ -147,6 +175,19 @@ def _search_pieces(scenario: Scenario, window: tuple[float, float]):
         d = table.duration_lists[pc.key]
         start_known = pc.left_out is None or lo >= sn[pc.first]
         end_known = pc.right_out is None or hi <= sn[pc.last]
+        if travel > 0.0:
+            edge_at = hi if end_known else edge("right")[0]
+            top = min(edge_at, _path_end(scenario, table, pc, sn[pc.first], table.targets[pc.key][pc.first],
+                                         edge_at + travel) - travel)
+            b = min(b, bisect.bisect_right(sn, top))
+            if top <= max(lo, left_out):
+                continue
+            out.append(SearchPiece(
+                t_r, sn[a:b], [t_now + v for v in d[a:b]],
+                lo if start_known else None, max(lo, left_out), None if start_known else (lambda pc=pc: edge("left", pc)),
+                top, top, None, tag=pc, dt_r=dt_r,
+            ))
+            continue
         out.append(SearchPiece(
             t_r, sn[a:b], [t_now + v for v in d[a:b]],
             lo if start_known else None, max(lo, left_out), None if start_known else (lambda pc=pc: edge("left", pc)),
@@ -284,7 +325,7 @@ def plan(
     method: "Method" = "newton",
     tol: float = 1e-4,
     *,
-    formulation: "Formulation" = "endpoint",
+    formulation: "Formulation | None" = None,
     solver: "SolverName" = "ipopt",
     warm_start: "WarmStart" = "search",
     N: int = 40,
@@ -299,7 +340,17 @@ def plan(
             the NLP as a fallback when the search cannot stand behind its answer: it did not
             converge, IK failed inside the searched window, or no sign change was found).
         tol: tolerance on |t_o - t_r| at the catch, in [s] (searches).
-        formulation, solver, warm_start, N: passed to the NLP ("casadi", and "auto"'s fallback).
+        formulation, solver, warm_start, N: passed to the NLP ("casadi", and "auto"'s fallback);
+            ``formulation`` None: "endpoint" under the at-rest catch rule, "trajectory" (the
+            only one with velocities) under "velocity-matched".
+
+    Under the scenario's ``catch="velocity-matched"`` rule t_r is the minimum time to the
+    moving grasp state, the approach is stretched to end exactly at the catch (the robot does
+    not arrive early and wait: ``robot_arrival == catch_time``, the minimum time in
+    ``details["earliest_arrival"]``), and with ``grasp_hold`` the catch must leave the hold
+    inside the pieces' exact ends and the tracking window; the hold is then checked at
+    :data:`~intercept.models.hold.HOLD_STEP` samples (limits, velocities, accelerations), and a
+    catch failing that check is no solution (the message says why; a later catch is not sought).
 
     Returns:
         A :class:`Solution`; ``status`` is NO_SOLUTION when there is no admissible catch. For
@@ -317,6 +368,99 @@ def plan(
     if method not in METHODS:
         raise UnknownName("method", str(method), METHODS)
     tol = _check_tol(tol)
+    if formulation is None:
+        formulation = "trajectory" if scenario.catch == "velocity-matched" else "endpoint"
+    sol = _plan(scenario, method, tol, t0, formulation, solver, warm_start, N)
+    return _catch_rule(scenario, sol, t0) if scenario.catch == "velocity-matched" else sol
+
+
+def _catch_rule(scenario: Scenario, sol: Solution, t0: float) -> Solution:
+    """A catch under the velocity-matched rule: the approach stretched to the catch time (checked
+    with Ruckig's minimum duration), the hold checked at its samples."""
+    from intercept.models.hold import hold_violation, target_velocity
+
+    if not sol.found:
+        return sol
+    extra = 0
+    if sol.robot_arrival > sol.object_arrival and sol.details.get("curve_key") is not None:
+        sol, extra = _meet_exactly(scenario, sol)
+    q = np.asarray(sol.q, dtype=float)
+    robot = scenario.robot
+    qd = target_velocity(robot, scenario.conveyor, q)
+    why = ""
+    if qd is None or np.any(np.abs(qd) > robot.v_max * (1 + 1e-9)):
+        why = "the belt's velocity at the catch needs joint velocities above the limits"
+    else:
+        law = scenario.arrival_model.timing
+        T = sol.catch_time - scenario.t_now
+        traj = law.trajectory_to_state(scenario.q0, q, qd, scenario.v0, duration=T)
+        if abs(traj.duration - T) > 1e-9:
+            why = (f"the approach cannot be stretched to end exactly at the catch ({T:.9g} s after t_now; "
+                   f"Ruckig's nearest is {traj.duration:.9g} s)")
+        else:
+            why = hold_violation(robot, scenario.conveyor, q, sol.s, scenario.grasp_hold)
+    if why:
+        return _no_solution(sol.method, t0, sol.window, f"the {sol.mode.value} catch at s = {sol.s:.6g} m found by "
+                            f"{sol.method} is not executable under the velocity-matched rule: {why}; no catch is claimed",
+                            sol.evaluations, sol.iterations, {**sol.details, "rejected_catch": sol.to_dict()})
+    details = {**sol.details, "catch_rule": "velocity-matched", "earliest_arrival": sol.robot_arrival,
+               "target_velocity": qd.tolist(), "grasp_hold": scenario.grasp_hold, "meeting_evaluations": extra}
+    return replace(sol, robot_arrival=sol.catch_time, details=details, solve_time_s=time.perf_counter() - t0,
+                   evaluations=sol.evaluations + extra,
+                   message=sol.message + ("; the approach is stretched to meet the object (velocity-matched catch)"
+                                          if sol.robot_arrival < sol.catch_time else "; velocity-matched catch"))
+
+
+def _meet_exactly(scenario: Scenario, sol: Solution) -> tuple[Solution, int]:
+    """A search answer where the robot is late by at most tol moved on along its curve to where
+    it is not late (``t_r <= t_o`` to 1e-12 s; regula falsi, Illinois): a velocity-matched tool
+    must be at the grasp point when the object is, not up to tol later. Returns the moved answer
+    and the t_r evaluations it cost (the answer unchanged if no such point is found nearby)."""
+    am = scenario.arrival_model
+    key = tuple(sol.details["curve_key"])
+    c1, c2 = scenario.object_line
+    n0 = am.evaluations
+
+    def g(x):
+        r = am.arrival_on(x, key)
+        return (c1 * x + c2 - r.time) if r.reachable else -math.inf, r
+
+    a, (ga, _) = sol.s, g(sol.s)
+    step = 2.0 * max(-ga, 1e-12) / c1
+    b, gb, rb = a, ga, None
+    for _ in range(30):
+        b = min(a + step, scenario.conveyor.s_max)
+        gb, rb = g(b)
+        if gb >= 0.0 or b >= scenario.conveyor.s_max:
+            break
+        a, ga, step = b, gb, 2.0 * step
+    if not (gb >= 0.0 and math.isfinite(ga)):
+        return sol, am.evaluations - n0
+    side = 0
+    for _ in range(60):
+        if gb <= 1e-12 or b - a <= 1e-15:
+            break
+        x = b - gb * (b - a) / (gb - ga)
+        if not a < x < b:
+            x = 0.5 * (a + b)
+        gx, rx = g(x)
+        if gx >= 0.0:
+            b, gb, rb = x, gx, rx
+            if side == 1:
+                ga *= 0.5
+            side = 1
+        else:
+            a, ga = x, gx
+            if side == -1:
+                gb *= 0.5
+            side = -1
+    moved = _solution_at(scenario, b, sol.mode, method=sol.method, evaluations=sol.evaluations, iterations=sol.iterations,
+                         t0=time.perf_counter() - sol.solve_time_s, window=sol.window, details=sol.details, arrival=rb,
+                         message=sol.message + f"; moved {b - sol.s:.3g} m on to where the robot is not late")
+    return moved, am.evaluations - n0
+
+
+def _plan(scenario: Scenario, method: str, tol: float, t0: float, formulation, solver, warm_start, N) -> Solution:
     nlp = dict(formulation=formulation, solver=solver, warm_start=warm_start, N=N)
     if method in SEARCH_METHODS:
         return _plan_search(scenario, method, tol, t0)

@@ -28,6 +28,7 @@ import numpy as np
 from intercept.exceptions import InvalidInput
 
 from .analytic_ik import branch_name
+from .hold import CATCH_RULES, target_velocity
 from .arrival_table import DIRECTIONS, ArrivalTable, Piece, TableMixin
 from .robot import Robot
 
@@ -95,7 +96,8 @@ class ArrivalModel(TableMixin):
     """
 
     def __init__(self, robot: Robot, conveyor, backend, q0, t_now: float, timing, swivel: str = "any",
-                 branch: str = "any", start_labels=None, v0=None, shared: dict | None = None):
+                 branch: str = "any", start_labels=None, v0=None, shared: dict | None = None,
+                 catch: str = "at-rest"):
         if swivel not in SWIVEL_DIRECTIONS:
             raise InvalidInput(f"swivel = {swivel!r}; expected one of {', '.join(SWIVEL_DIRECTIONS)}")
         if swivel != "any" and not robot.base_is_vertical:
@@ -105,7 +107,11 @@ class ArrivalModel(TableMixin):
         self.robot, self.conveyor, self.backend = robot, conveyor, backend
         self.q0 = np.asarray(q0, dtype=float)
         self.t_now = float(t_now)
+        if catch not in CATCH_RULES:
+            raise InvalidInput(f"catch = {catch!r}; expected one of {', '.join(CATCH_RULES)}")
         self.timing, self.swivel, self.branch, self.v0 = timing, swivel, branch, v0
+        self.catch = catch
+        self._matched = catch == "velocity-matched"
         self.start_labels = frozenset(start_labels) if start_labels is not None else None
         self._cache: OrderedDict = OrderedDict()
         self._lock = threading.Lock()
@@ -117,7 +123,8 @@ class ArrivalModel(TableMixin):
         self._rev = robot.revolute
         self._swivel_joint = bool(robot.revolute[0] and robot.base_is_vertical)
         self._sign = robot.base_axis_sign
-        self._trapezoid = getattr(timing, "name", "") == "trapezoid"
+        # the closed-form fast paths: the trapezoid law to a target at rest
+        self._trapezoid = getattr(timing, "name", "") == "trapezoid" and not self._matched
         self._v = np.asarray(robot.v_max, dtype=float)
         self._a = np.asarray(robot.a_max, dtype=float)
         self._v2a = self._v ** 2 / self._a
@@ -315,7 +322,20 @@ class ArrivalModel(TableMixin):
             best = (best[0], sols.label(best[1]), best[2], best[3])
         return best
 
+    def matched_duration(self, target) -> float:
+        """Minimum time [s] to the target *state* of the velocity-matched rule at joint target
+        ``target``: ``q_f = target``, ``qd_f = J(q_f)^+ [v_belt; 0]``
+        (:func:`~intercept.models.hold.target_velocity`); ``inf`` where that velocity exceeds a
+        joint's limit or the configuration is singular."""
+        q = np.asarray(target, dtype=float)
+        qd = target_velocity(self.robot, self.conveyor, q)
+        if qd is None or np.any(np.abs(qd) > self._v):
+            return math.inf
+        return float(self.timing.duration_to_state(self.q0, q, qd, self.v0))
+
     def _duration_list(self, target: list) -> float:
+        if self._matched:
+            return self.matched_duration(target)
         if not self._trapezoid:
             return float(self.timing.duration(self.q0, np.array(target), self.v0))
         worst = 0.0
@@ -328,6 +348,8 @@ class ArrivalModel(TableMixin):
         return worst
 
     def _durations(self, T: np.ndarray) -> np.ndarray:
+        if self._matched:
+            return np.array([self.matched_duration(row) for row in T], dtype=float).reshape(-1)
         if self._trapezoid:
             d = np.abs(T - self.q0)
             t = np.where(d < self._v2a, 2.0 * np.sqrt(d / self._a), d / self._v + self._v_over_a)
@@ -337,6 +359,9 @@ class ArrivalModel(TableMixin):
     # ------------------------------------------------------------------ records
     def _record(self, s: float, cand) -> RobotArrival:
         target, label, direction, d = cand
+        if not math.isfinite(d):  # velocity-matched: the belt's velocity is beyond the joints' limits there
+            return RobotArrival(s, math.inf, math.inf, None, "none",
+                                "moving with the belt there needs a joint velocity above its limit (velocity-matched catch)")
         q = np.array(target, dtype=float)
         q.setflags(write=False)
         swivel = direction if abs(target[0] - self._q0_l[0]) >= 1e-12 else "none"

@@ -304,7 +304,7 @@ class TableMixin:
     # ------------------------------------------------------------------ table and pieces
     def _table_key(self) -> tuple:
         v0 = None if self.v0 is None else tuple(np.asarray(self.v0).tolist())
-        return ("table", self.timing.name, self.swivel, self.branch, v0)
+        return ("table", self.timing.name, self.swivel, self.branch, v0, getattr(self, "catch", "at-rest"))
 
     def table(self) -> tuple[ArrivalTable, bool]:
         """The curves tabulated over the tracking window, and whether this call built it.

@@ -20,6 +20,7 @@ import threading
 from .arrival import BRANCH_RULES, SWIVEL_DIRECTIONS, ArrivalModel, RobotArrival
 from ._checks import float_vector, path_arg, regular_file, show_value
 from .conveyor import T_LIMIT, ConveyedObject, Conveyor, bounded_real
+from .hold import CATCH_RULES, MAX_HOLD
 from .ik import AnalyticBranchIK, NumericBranchIK
 from .robot import ROBOTS_DIR, Robot, shipped_robots
 from .timing import TIMING_LAWS, make_timing
@@ -36,6 +37,7 @@ MAX_SCENARIO_BYTES = 1_000_000
 Swivel = Literal["any", "cw", "ccw"]
 TimingName = Literal["trapezoid", "ruckig"]
 BranchRule = Literal["any", "start"]
+CatchRule = Literal["at-rest", "velocity-matched"]
 
 
 def preset_names() -> tuple[str, ...]:
@@ -46,7 +48,7 @@ def preset_names() -> tuple[str, ...]:
 #: Keys a scenario file may hold, per level (the README's schema); anything else is refused.
 #: A robot.urdf value starting with this names a URDF shipped with the package.
 SHIPPED_PREFIX = "package://intercept/robots/"
-TOP_KEYS = ("name", "description", "robot", "q0", "t_now", "conveyor", "object", "swivel", "branch", "timing", "start_velocity")
+TOP_KEYS = ("name", "description", "robot", "q0", "t_now", "conveyor", "object", "swivel", "branch", "timing", "start_velocity", "catch", "grasp_hold")
 CONVEYOR_KEYS = ("origin", "direction", "speed", "window", "grasp_height", "grasp_yaw")
 OBJECT_KEYS = ("s_detect", "t_detect")
 ROBOT_KEYS = ("urdf", "tool_frame", "acceleration_limits", "velocity_limits", "jerk_limits", "position_limits", "name")
@@ -198,6 +200,12 @@ class Scenario:
             (keep the start configuration's shoulder / elbow / wrist flags, the paper's setting).
         timing: timing law name, "trapezoid" or "ruckig".
         v0: start joint velocity [rad/s] or None (at rest; non-zero needs ruckig).
+        catch: "at-rest" (the tool arrives at the grasp pose at rest, the paper's rule) or
+            "velocity-matched" (it arrives moving with the belt: joint velocity
+            ``J^+ [v_belt; 0]`` at the grasp, t_r the minimum time to that state).
+        grasp_hold: seconds [s] the tool follows the belt after the catch (velocity-matched
+            only; 0: none). A catch is admissible only if the whole hold stays within the joint
+            position, velocity and acceleration limits and the tracking window.
     """
 
     def __init__(
@@ -214,6 +222,8 @@ class Scenario:
         branch: "BranchRule" = "any",
         name: str = "custom",
         description: str = "",
+        catch: "CatchRule" = "at-rest",
+        grasp_hold: float = 0.0,
     ):
         if not isinstance(robot, Robot):
             raise InvalidScenario(f"robot must be a Robot, got {type(robot).__name__}")
@@ -252,6 +262,16 @@ class Scenario:
             _check_stoppable(robot, q0, v0, timing)
             v0.setflags(write=False)
         self.v0 = v0
+        if not isinstance(catch, str) or catch not in CATCH_RULES:
+            raise InvalidScenario(f"catch = {show_value(catch)}; expected one of {', '.join(CATCH_RULES)}")
+        self.catch = catch
+        hold = bounded_real(grasp_hold, "grasp_hold", math.inf, "s")
+        if not 0.0 <= hold <= MAX_HOLD:
+            raise InvalidScenario(f"grasp_hold = {hold!r} s must be between 0 and {MAX_HOLD:g} s")
+        if hold > 0.0 and catch != "velocity-matched":
+            raise InvalidScenario(f"grasp_hold = {hold!r} s needs catch 'velocity-matched' (a tool at rest cannot "
+                                  "follow the belt without a velocity jump)")
+        self.grasp_hold = hold
         self.name = name
         self.description = description
         # IK back end and tables, shared by replace() copies with the same robot, belt and q0.
@@ -271,7 +291,7 @@ class Scenario:
         args = dict(
             robot=self.robot, conveyor=self.conveyor, obj=self.obj, q0=self.q0, t_now=self.t_now,
             swivel=self.swivel, timing=self.timing, v0=self.v0, branch=self.branch, name=self.name,
-            description=self.description,
+            description=self.description, catch=self.catch, grasp_hold=self.grasp_hold,
         )
         unknown = set(changes) - set(args)
         if unknown:
@@ -312,7 +332,7 @@ class Scenario:
             if labels is None:
                 labels = self._shared["start_labels"] = ik.start_labels(self.q0)
             model = ArrivalModel(r, self.conveyor, ik, self.q0, self.t_now, law, self.swivel, self.branch,
-                                 labels, self.v0, self._shared)
+                                 labels, self.v0, self._shared, self.catch)
             self._arrival = model
         return model
 
@@ -492,6 +512,8 @@ class Scenario:
             branch=_get(data, "branch", "", str, "any"),
             name=_get(data, "name", "", str, default_name),
             description=_get(data, "description", "", str, ""),
+            catch=_get(data, "catch", "", str, "at-rest"),
+            grasp_hold=_get_number(data, "grasp_hold", "", 0.0),
         )
 
     def to_dict(self) -> dict:
@@ -515,6 +537,9 @@ class Scenario:
         }
         if self.v0 is not None:
             d["start_velocity"] = self.v0.tolist()
+        if self.catch != "at-rest" or self.grasp_hold:
+            d["catch"] = self.catch
+            d["grasp_hold"] = self.grasp_hold
         return d
 
     def __repr__(self) -> str:

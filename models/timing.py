@@ -385,6 +385,41 @@ class TimingLaw(ABC):
         Arguments as for :meth:`joint_durations`.
         """
 
+    def _state_law(self) -> "RuckigTiming":
+        """The Ruckig law that moves this law's arm to a target *state* (position and velocity)."""
+        return self  # type: ignore[return-value]
+
+    def duration_to_state(self, q_from: Any, q_to: Any, v_to: Any, v_from: Any = None) -> float:
+        """Synchronised minimum time in [s] from ``(q_from, v_from)`` to the target *state*
+        ``(q_to, v_to)``: all joints arrive together, each with its target velocity ``v_to``
+        [rad/s] (zero acceleration). Ruckig's time-optimal synchronised duration; for the
+        trapezoid law Ruckig with unlimited jerk (acceleration-limited profiles, which with
+        ``v_to = 0`` are the trapezoids themselves).
+
+        Raises:
+            InvalidInput: bad shapes or non-finite entries, or ``|v_to|`` above ``v_max``.
+            InterceptError: Ruckig could not calculate the trajectory (its Result is named).
+        """
+        return self._state_law()._state(q_from, q_to, v_from, v_to, None, lambda t: float(t.duration))
+
+    def trajectory_to_state(self, q_from: Any, q_to: Any, v_to: Any, v_from: Any = None,
+                            duration: float | None = None) -> Any:
+        """The synchronised trajectory to ``(q_to, v_to)`` as a fresh ``ruckig.Trajectory``,
+        time-optimal, or lasting at least ``duration`` [s] (Ruckig's ``minimum_duration``: the
+        motion is slowed down to end then; check ``trajectory.duration``, a longer one means
+        ``duration`` is not reachable exactly).
+
+        Raises:
+            InvalidInput: as :meth:`duration_to_state`, or ``duration`` not a finite number >= 0.
+            InterceptError: Ruckig could not calculate the trajectory.
+        """
+        if duration is not None:
+            duration = float(duration)
+            if not (math.isfinite(duration) and duration >= 0.0):
+                raise InvalidInput(f"duration = {duration!r} s must be a finite number >= 0")
+        law = self._state_law()
+        return law._state(q_from, q_to, v_from, v_to, duration, None, law._ruckig.Trajectory(law.n_joints))
+
     def __repr__(self) -> str:
         return (
             f"{type(self).__name__}(v_max={self.v_max.tolist()}, a_max={self.a_max.tolist()}, "
@@ -420,6 +455,12 @@ class TrapezoidTiming(TimingLaw):
                 f"j_max[{i}] = {float(self.j_max[i])!r} is finite but the trapezoid law has "
                 "unlimited jerk; pass j_max=None or use make_timing('ruckig', ...)"
             )
+
+    def _state_law(self) -> "RuckigTiming":
+        law = getattr(self, "_ruckig2", None)
+        if law is None:  # second-order Ruckig: the same limits, unlimited jerk
+            law = self._ruckig2 = RuckigTiming(self.v_max, self.a_max, None)
+        return law
 
     def _check_rest(self, v_from: Any) -> None:
         if v_from is None:
@@ -521,6 +562,29 @@ class RuckigTiming(TimingLaw):
         with self._lock:
             out = self._calculate_locked(q0, q1, v0, trajectory)
             return out if read is None else read(out)
+
+    def _state(self, q_from: Any, q_to: Any, v_from: Any, v_to: Any, duration: float | None, read=None,
+               trajectory: Any = None) -> Any:
+        """:meth:`_calculate` to the target velocity ``v_to``, at least ``duration`` long."""
+        q0 = self._check_q("q_from", q_from)
+        q1 = self._check_q("q_to", q_to)
+        v0 = self._zeros if v_from is None else self._check_q("v_from", v_from).tolist()
+        v1 = self._check_q("v_to", v_to)
+        over = np.abs(v1) > self.v_max * (1.0 + 1e-12)
+        if over.any():
+            j = int(np.argmax(over))
+            raise InvalidInput(f"v_to[{j}] = {float(v1[j])!r} rad/s exceeds the velocity limit {float(self.v_max[j])!r} rad/s")
+        trajectory = self._traj if trajectory is None else trajectory
+        with self._lock:
+            inp = self._inp
+            inp.target_velocity = v1.tolist()
+            inp.minimum_duration = duration
+            try:
+                out = self._calculate_locked(q0, q1, v0, trajectory)
+                return out if read is None else read(out)
+            finally:
+                inp.target_velocity = self._zeros
+                inp.minimum_duration = None
 
     def _calculate_locked(self, q0: np.ndarray, q1: np.ndarray, v0: list, trajectory: Any) -> Any:
         error = self._run(q0, q1, v0, trajectory)

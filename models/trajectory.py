@@ -37,8 +37,10 @@ class JointTrajectory:
         q, qd, qdd: joint positions [rad] (m for prismatic joints), velocities, accelerations,
             shape ``(len(t), nq)``.
         tool: tool position [m] of each sample, ``(len(t), 3)``.
-        phase: per sample, ``"approach"`` (moving to the target) or ``"wait"`` (at the target,
-            until the object arrives).
+        phase: per sample, ``"approach"`` (moving to the target, the catch instant included
+            under the velocity-matched rule), ``"wait"`` (at rest at the target until the object
+            arrives; at-rest rule) or ``"hold"`` (following the object on the belt after a
+            velocity-matched catch).
         dt: the sampling period [s].
         joint_names: the robot's joint names.
         arrival, catch: when the robot reaches the target and when the catch happens [s].
@@ -96,25 +98,95 @@ class JointTrajectory:
         return path
 
 
+def _check_dt(dt: Any) -> float:
+    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating, np.integer)):
+        raise InvalidInput(f"dt = {dt!r} must be a sampling period in s (a number)")
+    dt = float(dt)
+    if not (dt > 0.0 and math.isfinite(dt)):
+        raise InvalidInput(f"dt = {dt!r} s must be a positive finite sampling period")
+    return dt
+
+
+def _grid(t0: float, t_end: float, dt: float, instants) -> np.ndarray:
+    n = int(math.floor((t_end - t0) / dt + 1e-9)) + 1
+    if n + 2 + len(instants) > MAX_SAMPLES:
+        raise InvalidInput(f"dt = {dt!r} s gives {n} samples over {t_end - t0:.6g} s (at most {MAX_SAMPLES}): use a larger dt")
+    grid = t0 + dt * np.arange(n)
+    return np.unique(np.concatenate([grid[grid < t_end - 1e-12], list(instants), [t_end]]))
+
+
+def _matched_trajectory(scenario: Any, q_target: Any, arrival: float, catch: float, dt: float, s: float | None) -> JointTrajectory:
+    from .hold import follow_belt, target_velocity
+
+    robot, conv = scenario.robot, scenario.conveyor
+    t0 = float(scenario.t_now)
+    if abs(arrival - catch) > 1e-12:
+        raise InvalidInput(f"a velocity-matched catch arrives at the catch time: arrival {arrival!r} s != catch {catch!r} s")
+    if not catch > t0:
+        raise InvalidInput(f"the catch {catch!r} s must be after t_now {t0!r} s")
+    qf = np.asarray(q_target, dtype=float)
+    if s is None:
+        s = conv.coordinate_of(robot.tool_position(qf))
+    qd_f = target_velocity(robot, conv, qf)
+    if qd_f is None:
+        raise InvalidInput("the joint target is singular: no joint velocity moves the tool with the belt")
+    law = scenario.arrival_model.timing
+    T = catch - t0
+    traj = law.trajectory_to_state(scenario.q0, qf, qd_f, scenario.v0, duration=T)
+    if abs(traj.duration - T) > 1e-9:
+        raise InvalidInput(f"the approach cannot be stretched to end exactly at the catch ({T:.9g} s; Ruckig's "
+                           f"nearest is {traj.duration:.9g} s)")
+    hold = float(scenario.grasp_hold)
+    t = _grid(t0, catch + hold, dt, [catch])
+    tau = t - t0
+    approach = t <= catch
+    nq = robot.nq
+    q, qd, qdd = np.zeros((t.size, nq)), np.zeros((t.size, nq)), np.zeros((t.size, nq))
+    for k in np.nonzero(approach)[0]:
+        p, v, a = traj.at_time(min(float(tau[k]), traj.duration))
+        q[k], qd[k], qdd[k] = p, v, a
+    k_c = int(np.nonzero(approach)[0][-1])  # the catch instant: the target state exactly
+    q[k_c], qd[k_c] = qf, qd_f
+    if hold > 0.0:
+        after = t >= catch
+        out = follow_belt(robot, conv, qf, s, t[after] - catch)
+        if out[0] is None:
+            raise InvalidInput(f"the hold cannot be followed: {out[1]}")
+        Qh, Vh, Ah = out
+        q[after], qd[after] = Qh, Vh
+        qdd[after & ~approach] = Ah[1:]  # the catch sample keeps the approach's end (zero) acceleration
+    tool = np.array([robot.tool_position(row) for row in q])
+    phase = tuple("hold" if tk > catch + 1e-12 else "approach" for tk in t)
+    return JointTrajectory(_freeze(t), _freeze(q), _freeze(qd), _freeze(qdd), _freeze(tool), phase, dt,
+                           tuple(robot.joint_names), catch, catch, scenario.timing)
+
+
 def _freeze(a: np.ndarray) -> np.ndarray:
     a = np.ascontiguousarray(a, dtype=float)
     a.setflags(write=False)
     return a
 
 
-def catch_trajectory(scenario: Any, q_target: Any, arrival: float, catch: float, dt: float = 0.004) -> JointTrajectory:
+def catch_trajectory(scenario: Any, q_target: Any, arrival: float, catch: float, dt: float = 0.004,
+                     s: float | None = None) -> JointTrajectory:
     """The sampled motion of a catch: from the scenario's start state at ``t_now`` to
     ``q_target`` by ``arrival`` [s] under its timing law, then at rest until ``catch`` [s].
 
+    Under the scenario's ``catch="velocity-matched"`` rule the approach ends exactly at
+    ``catch`` (``arrival`` must equal it) in the target state ``(q_target, J^+ [v_belt; 0])``:
+    Ruckig's trajectory with ``minimum_duration`` (unlimited jerk for the trapezoid law); then,
+    for ``grasp_hold`` seconds, the tool follows the object on the belt (phase ``"hold"``,
+    :func:`~intercept.models.hold.follow_belt`). ``s`` [m] is the catch point (default: the belt
+    coordinate of the tool at ``q_target``).
+
     Raises:
         InvalidInput: ``dt`` not a positive finite number, more than :data:`MAX_SAMPLES` samples,
-            or ``arrival`` not between ``t_now`` and ``catch``.
+            ``arrival`` not between ``t_now`` and ``catch`` (velocity-matched: not equal to it),
+            or a velocity-matched approach or hold that cannot be executed (the message says why).
     """
-    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating, np.integer)):
-        raise InvalidInput(f"dt = {dt!r} must be a sampling period in s (a number)")
-    dt = float(dt)
-    if not (dt > 0.0 and math.isfinite(dt)):
-        raise InvalidInput(f"dt = {dt!r} s must be a positive finite sampling period")
+    if getattr(scenario, "catch", "at-rest") == "velocity-matched":
+        return _matched_trajectory(scenario, q_target, float(arrival), float(catch), _check_dt(dt), s)
+    dt = _check_dt(dt)
     t0 = float(scenario.t_now)
     arrival, catch = float(arrival), float(catch)
     if not (t0 - 1e-12 <= arrival <= catch + 1e-12):
