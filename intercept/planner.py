@@ -111,19 +111,63 @@ def _no_solution(method, t0, window, message, evaluations=0, iterations=0, detai
     )
 
 
-def _path_end(scenario: Scenario, table, pc, s_a: float, q_a, s_stop: float) -> float:
-    """How far along the belt the tool can follow it on piece ``pc`` (from its point ``s_a``,
-    ``q_a``), up to ``s_stop`` and the tracking window's end (:func:`~intercept.models.hold.path_end`);
-    kept in the table (it depends on the robot, belt and start state only)."""
-    from intercept.models.hold import path_end
+def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, dt_r) -> list:
+    """The parts of table piece ``pc`` (within ``[lo, hi]``) where a catch leaves room for the
+    scenario's hold: the tracking path through the piece is walked once
+    (:func:`~intercept.models.hold.path_violations`, kept in the table: it depends on the
+    robot, belt and start state only) and a catch is kept where its hold reaches neither a
+    sample breaking a joint limit nor the end of the path or of the tracking window. The
+    piece's exact ends are located for it (evaluations, counted, once per table)."""
+    from intercept.models.hold import hold_intervals, path_violations
 
     conv = scenario.conveyor
-    s_stop = min(s_stop, conv.s_max)
-    ck = ("hold-path", pc.key, pc.first, pc.last, float(s_a), float(s_stop))
-    hit = table.located.get(ck)
-    if hit is None:
-        hit = table.located[ck] = path_end(scenario.robot, conv, q_a, s_a, s_stop)
-    return hit
+    travel = conv.speed * scenario.grasp_hold
+    sn = table.s_list
+    if pc.island:
+        if pc.probe is None:
+            return []
+        e_l, e_r = pc.lo_exact, pc.hi_exact
+        rec = am.arrival_on(pc.probe, pc.key)
+        if not rec.reachable:
+            return []
+        s_a, q_a = pc.probe, rec.q
+    else:
+        e_l = sn[pc.first] if pc.left_out is None else am.located_edge(pc, "left", table)[0]
+        e_r = sn[pc.last] if pc.right_out is None else am.located_edge(pc, "right", table)[0]
+        s_a, q_a = sn[pc.first], table.targets[pc.key][pc.first]
+    ck = ("hold", pc.key, pc.first, pc.last, pc.island, scenario.grasp_hold)
+    intervals = table.located.get(ck)
+    if intervals is None:
+        path_lo, path_hi, bad = path_violations(scenario.robot, conv, q_a, s_a, e_l, min(e_r + travel, conv.s_max))
+        intervals = table.located[ck] = hold_intervals(path_lo, min(path_hi, conv.s_max), bad, travel)
+    out = []
+    d = table.duration_lists[pc.key]
+    t_now = scenario.t_now
+    for u, w in intervals:
+        u, w = max(u, e_l, lo), min(w, e_r, hi)
+        if not w > u:
+            continue
+        if pc.island:
+            probe = pc.probe if u < pc.probe < w else None
+            out.append(SearchPiece(t_r, [], [], u, u, None, w, w, None, probe=probe, tag=pc, dt_r=dt_r))
+            continue
+        i, j = bisect.bisect_right(sn, u, pc.first, pc.last + 1), bisect.bisect_left(sn, w, pc.first, pc.last + 1)
+        out.append(SearchPiece(t_r, sn[i:j], [t_now + v for v in d[i:j]], u, u, None, w, w, None, tag=pc, dt_r=dt_r))
+    return out
+
+
+def hold_windows(scenario: Scenario) -> dict:
+    """Under a ``grasp_hold``: per curve ``(branch label, direction)``, the belt intervals [m]
+    of the search window where a catch leaves room for the hold (the search's own pieces, see
+    :func:`_hold_pieces`); the NLP takes them as bounds on its catch point."""
+    window, _ = search_window(scenario)
+    out: dict = {}
+    if window is None:
+        return out
+    pieces, _, _ = _search_pieces(scenario, window)
+    for p in pieces:
+        out.setdefault(tuple(p.tag.key), []).append((p.start, p.end))
+    return out
 
 
 def _search_pieces(scenario: Scenario, window: tuple[float, float]):
@@ -136,9 +180,7 @@ def _search_pieces(scenario: Scenario, window: tuple[float, float]):
     t_now = scenario.t_now
     out = []
     i_lo, i_hi = bisect.bisect_left(sn, lo), bisect.bisect_right(sn, hi)  # nodes within the window
-    # A hold of grasp_hold seconds follows the belt from the catch: the catch must leave it
-    # inside its piece (a piece ends where the arm stops reaching, a joint meets its limit or
-    # the belt's velocity needs more than a joint's limit) and inside the tracking window.
+    # A hold of grasp_hold seconds follows the belt from the catch (see _hold_pieces).
     travel = scenario.conveyor.speed * scenario.grasp_hold
     for pc in table.pieces:
         def t_r(x, key=pc.key):
@@ -153,19 +195,13 @@ def _search_pieces(scenario: Scenario, window: tuple[float, float]):
             return x, n, (t_now + dur if dur is not None and x == e else None)
 
         if pc.island:
-            top = min(hi, pc.hi_exact)
-            if travel > 0.0:
-                if pc.probe is None or pc.hi_exact <= lo:
-                    continue
-                rec = am.arrival_on(pc.probe, pc.key)
-                if not rec.reachable:
-                    continue
-                top = min(top, _path_end(scenario, table, pc, pc.probe, rec.q, top + travel) - travel)
-            if top <= lo or pc.lo_exact >= top:
+            if pc.hi_exact <= lo or pc.lo_exact >= hi:
                 continue
-            probe = pc.probe if pc.probe is not None and pc.probe <= top else None
+            if travel > 0.0:
+                out.extend(_hold_pieces(scenario, am, table, pc, lo, hi, t_r, dt_r))
+                continue
             out.append(SearchPiece(t_r, [], [], max(lo, pc.lo_exact), max(lo, pc.lo_exact), None,
-                                   top, top, None, probe=probe, tag=pc, dt_r=dt_r))
+                                   min(hi, pc.hi_exact), min(hi, pc.hi_exact), None, probe=pc.probe, tag=pc, dt_r=dt_r))
             continue
         left_out = sn[pc.left_out] if pc.left_out is not None else -math.inf
         right_out = sn[pc.right_out] if pc.right_out is not None else math.inf
@@ -176,17 +212,7 @@ def _search_pieces(scenario: Scenario, window: tuple[float, float]):
         start_known = pc.left_out is None or lo >= sn[pc.first]
         end_known = pc.right_out is None or hi <= sn[pc.last]
         if travel > 0.0:
-            edge_at = hi if end_known else edge("right")[0]
-            top = min(edge_at, _path_end(scenario, table, pc, sn[pc.first], table.targets[pc.key][pc.first],
-                                         edge_at + travel) - travel)
-            b = min(b, bisect.bisect_right(sn, top))
-            if top <= max(lo, left_out):
-                continue
-            out.append(SearchPiece(
-                t_r, sn[a:b], [t_now + v for v in d[a:b]],
-                lo if start_known else None, max(lo, left_out), None if start_known else (lambda pc=pc: edge("left", pc)),
-                top, top, None, tag=pc, dt_r=dt_r,
-            ))
+            out.extend(_hold_pieces(scenario, am, table, pc, lo, hi, t_r, dt_r))
             continue
         out.append(SearchPiece(
             t_r, sn[a:b], [t_now + v for v in d[a:b]],
@@ -388,9 +414,10 @@ def _catch_rule(scenario: Scenario, sol: Solution, t0: float) -> Solution:
     robot = scenario.robot
     qd = target_velocity(robot, scenario.conveyor, q)
     why = ""
-    if qd is None or np.any(np.abs(qd) > robot.v_max * (1 + 1e-9)):
+    if qd is None or np.any(np.abs(qd) > robot.v_max * (1 + 1e-7)):
         why = "the belt's velocity at the catch needs joint velocities above the limits"
     else:
+        qd = np.clip(qd, -robot.v_max, robot.v_max)  # an NLP answer on a velocity bound, to its tolerance
         law = scenario.arrival_model.timing
         T = sol.catch_time - scenario.t_now
         traj = law.trajectory_to_state(scenario.q0, q, qd, scenario.v0, duration=T)

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["CATCH_RULES", "HOLD_STEP", "MAX_HOLD", "target_velocity", "follow_belt", "hold_violation", "path_end"]
+__all__ = ["CATCH_RULES", "HOLD_STEP", "MAX_HOLD", "target_velocity", "follow_belt", "hold_violation", "path_violations", "hold_intervals", "PATH_STEP"]
 
 #: The catch rules: arrive at rest (the paper's), or moving with the belt.
 CATCH_RULES = ("at-rest", "velocity-matched")
@@ -157,22 +157,88 @@ def _sample_violation(robot: Any, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
     return ""
 
 
-def path_end(robot: Any, conveyor: Any, q_a: Any, s_a: float, s_stop: float, step: float = HOLD_STEP) -> float:
-    """The furthest belt coordinate [m] up to ``s_stop`` that the tool can follow the belt to
-    from ``(s_a, q_a)``, within every joint limit (position, velocity, acceleration) at samples
-    ``step`` seconds apart: the last good sample (``s_a`` itself if it is not good; ``s_stop`` if
-    the whole way is)."""
-    span = max(0.0, (float(s_stop) - float(s_a)) / conveyor.speed)
-    tau = hold_samples(span, step).tolist() if span > 0 else [0.0]
-    last = float(s_a)
+#: Spacing [m] of the belt samples of :func:`path_violations`.
+PATH_STEP = 1e-3
+
+
+def _bad_at(robot: Any, conveyor: Any, q_good: np.ndarray, x_good: float, x: float) -> bool:
+    """Is the path sample at ``x`` [m] (walked in one step from the good sample ``x_good``) outside a limit?"""
     try:
-        for t, (q, qd, qdd) in zip(tau, _walk(robot, conveyor, q_a, s_a, tau)):
-            if _sample_violation(robot, q, qd, qdd, 1e-9):
-                return last
-            last = float(s_a) + conveyor.speed * t
+        *_, (q, qd, qdd) = _walk(robot, conveyor, q_good, x_good, [0.0, (x - x_good) / conveyor.speed])
     except _PathEnds:
-        return last
-    return float(s_stop)
+        return True
+    return bool(_sample_violation(robot, q, qd, qdd, 1e-9))
+
+
+def _refine(robot: Any, conveyor: Any, q_good: np.ndarray, x_good: float, x_bad: float, xtol: float = 1e-9) -> float:
+    """Bisection between a good and a bad sample of the path: a point within ``xtol`` [m] of the
+    boundary on the bad side (the first point known to break a limit)."""
+    g, b = x_good, x_bad
+    while abs(b - g) > xtol:
+        m = 0.5 * (g + b)
+        if _bad_at(robot, conveyor, q_good, x_good, m):
+            b = m
+        else:
+            g = m
+    return b
+
+
+def path_violations(robot: Any, conveyor: Any, q_a: Any, s_a: float, s_from: float, s_to: float,
+                    ds: float = PATH_STEP) -> tuple[float, float, list]:
+    """The tracking path through ``(s_a, q_a)`` (the tool on the grasp pose, moving with the
+    belt) walked back to ``s_from`` and on to ``s_to`` [m] at belt samples at most ``ds`` apart:
+    ``(lo, hi, bad)`` with ``[lo, hi]`` the stretch it can be followed on (its last samples
+    before a singularity or the edge of the reach) and ``bad`` the stretches ``(x0, x1)`` [m]
+    where a joint is outside its position limits or needs more than its velocity or
+    acceleration limit to move with the belt, their ends next to good samples located by
+    bisection to 1e-9 m (a violation narrower than ``ds`` between two good samples is not seen)."""
+    s_a = float(s_a)
+    ends = [s_a, s_a]
+    flagged: list = []  # (x, bad?, q) along the belt, both sides
+    for side, target in ((0, float(s_from)), (1, float(s_to))):
+        span = (target - s_a) / conveyor.speed  # seconds of belt travel (negative: back in time)
+        if (side == 0 and span >= 0) or (side == 1 and span <= 0):
+            continue
+        k = max(1, int(math.ceil(abs(target - s_a) / ds - 1e-9)))
+        tau = np.linspace(0.0, span, k + 1).tolist()
+        try:
+            for t, (q, qd, qdd) in zip(tau, _walk(robot, conveyor, q_a, s_a, tau)):
+                x = s_a + conveyor.speed * t
+                flagged.append((x, bool(_sample_violation(robot, q, qd, qdd, 1e-9)), q.copy()))
+                ends[side] = x
+        except _PathEnds:
+            pass
+    flagged.sort(key=lambda f: f[0])
+    bad: list = []
+    for i, (x, is_bad, _) in enumerate(flagged):
+        if not is_bad:
+            continue
+        prev = flagged[i - 1] if i > 0 else None
+        nxt = flagged[i + 1] if i + 1 < len(flagged) else None
+        x0 = x if prev is None or prev[1] else _refine(robot, conveyor, prev[2], prev[0], x)
+        x1 = x if nxt is None or nxt[1] else _refine(robot, conveyor, nxt[2], nxt[0], x)
+        if bad and prev is not None and prev[1]:
+            bad[-1] = (bad[-1][0], x1)  # the same bad stretch goes on
+        else:
+            bad.append((x0, x1))
+    return ends[0], ends[1], bad
+
+
+def hold_intervals(lo: float, hi: float, bad: list, travel: float) -> list[tuple[float, float]]:
+    """Catch points ``s`` [m] whose hold ``[s, s + travel]`` stays on the followable stretch
+    ``[lo, hi]`` of a path and clear of its ``bad`` stretches (:func:`path_violations`): the list
+    of intervals, in order (open at a bad stretch's end, to its 1e-9 m)."""
+    cuts = [(lo, lo)] + sorted(bad) + [(hi, hi)]
+    out = []
+    for (_, a), (b, _) in zip(cuts[:-1], cuts[1:]):
+        u, w = a, b - travel
+        if (a, b) != (lo, hi) and a != lo:
+            u = a + 1e-9
+        if b != hi:
+            w = b - 1e-9 - travel
+        if w >= u:
+            out.append((u, w))
+    return out
 
 
 def hold_samples(hold: float, step: float = HOLD_STEP) -> np.ndarray:
@@ -181,11 +247,12 @@ def hold_samples(hold: float, step: float = HOLD_STEP) -> np.ndarray:
     return np.linspace(0.0, hold, k + 1)
 
 
-def hold_violation(robot: Any, conveyor: Any, q_f: Any, s: float, hold: float, tol: float = 1e-9) -> str:
+def hold_violation(robot: Any, conveyor: Any, q_f: Any, s: float, hold: float, tol: float = 1e-6) -> str:
     """Why the tool cannot follow the belt from the catch at ``s`` [m] with ``q_f`` for ``hold``
     seconds ("" if it can): the tracking window's end, the path (:func:`follow_belt`), then at
     every sample (:data:`HOLD_STEP` apart) the joint limits, ``|qd| <= v_max`` and
-    ``|qdd| <= a_max`` (to a relative ``tol``)."""
+    ``|qdd| <= a_max`` (to a relative ``tol``, looser than the 1e-9 of :func:`path_violations`,
+    so a catch at the end of a stretch it found is not refused for rounding)."""
     if hold <= 0.0:
         return ""
     s_end = float(s) + conveyor.speed * hold

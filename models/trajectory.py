@@ -130,6 +130,12 @@ def _matched_trajectory(scenario: Any, q_target: Any, arrival: float, catch: flo
     qd_f = target_velocity(robot, conv, qf)
     if qd_f is None:
         raise InvalidInput("the joint target is singular: no joint velocity moves the tool with the belt")
+    over = np.abs(qd_f) > robot.v_max * (1 + 1e-7)
+    if over.any():
+        j = int(np.argmax(over))
+        raise InvalidInput(f"moving with the belt needs joint {robot.joint_names[j]!r} at {qd_f[j]:.6g} rad/s, "
+                           f"beyond its limit {robot.v_max[j]:.6g} rad/s")
+    qd_f = np.clip(qd_f, -robot.v_max, robot.v_max)
     law = scenario.arrival_model.timing
     T = catch - t0
     traj = law.trajectory_to_state(scenario.q0, qf, qd_f, scenario.v0, duration=T)

@@ -149,7 +149,7 @@ class RendezvousProblem:
             s_detect=float(scenario.obj.s_detect),
             t_detect=float(scenario.obj.t_detect),
             s_lo=max(float(conv.s_min), s_obj),
-            s_hi=float(conv.s_max),
+            s_hi=float(conv.s_max) - float(conv.speed) * float(getattr(scenario, "grasp_hold", 0.0)),  # room for the hold
         )
 
     @property

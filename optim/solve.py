@@ -23,6 +23,7 @@ arrival under the scenario's timing law from ``q0`` to ``q_f``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Any, Literal
@@ -86,6 +87,7 @@ def _search_start(scenario: Any) -> tuple[list[dict], int]:
     key = sol.details.get("curve_key")  # (branch label, direction) of the curve it lies on: free
     label = (None if key[0] < 0 else int(key[0])) if key is not None else _label_of(scenario, sol.s, q)
     return [{"direction": _bounds_direction(scenario, direction), "label": label,
+             "curve": None if key is None else (int(key[0]), key[1]), "s": float(sol.s),
              "guess": (float(sol.catch_time), q), "source": "search"}], sol.evaluations
 
 
@@ -102,6 +104,8 @@ def _cold_starts(scenario: Any, problem: RendezvousProblem) -> tuple[list[dict],
     if len(Q):
         targets, labels, codes, durations, rows = am.candidates(Q, L)
         for tgt, lab, code, dur, row in zip(targets, labels.tolist(), codes.tolist(), durations.tolist(), rows.tolist()):
+            if not math.isfinite(dur):  # velocity-matched: the belt's velocity is beyond the joints' limits there
+                continue
             i = int(own[row])
             key = (int(lab), DIRECTIONS[int(code)])
             best = per_curve.setdefault(key, {})
@@ -135,7 +139,7 @@ def _cold_starts(scenario: Any, problem: RendezvousProblem) -> tuple[list[dict],
             picks.append((1, late, problem.time_of_s(float(grid[i])), np.array(points[i][1], dtype=float)))
         for rank, where, T, q in picks:
             ranked.append((rank, where, {"direction": _bounds_direction(scenario, key[1]), "label": label,
-                                         "guess": (T, q), "source": "cold"}))
+                                         "curve": key, "s": problem.s_of_time(T), "guess": (T, q), "source": "cold"}))
     ranked.sort(key=lambda r: (r[0], r[1]))
     starts = [r[2] for r in ranked[:COLD_STARTS]]
     if not starts:  # the belt is unreachable on every allowed curve: start from q0 itself
@@ -195,6 +199,14 @@ def judge(scenario: Any, problem: RendezvousProblem, T: float, q_f: np.ndarray, 
             out["why"] = f"q_f is on branch {branch_name(label)}, not the start configuration's (branch rule 'start')"
             out["branch_excluded"] = True
             return out
+    hold = float(getattr(scenario, "grasp_hold", 0.0))
+    if hold > 0.0:
+        from intercept.models.hold import hold_violation
+
+        why = hold_violation(robot, scenario.conveyor, q, s, hold)
+        if why:
+            out["why"] = f"the tool cannot follow the belt for the grasp_hold of {hold:g} s: {why}"
+            return out
     if moving_end or own_motion:
         # the NLP's own motion reaches q_f exactly at T: that is when the robot arrives (the
         # timing law's own time is reported beside it; with a target velocity it has none)
@@ -228,7 +240,36 @@ def _solve_start(scenario, problem, built, backend, start, moving_end) -> dict:
     return run
 
 
+def _hold_problem(scenario, problem: RendezvousProblem, start: dict) -> RendezvousProblem | None:
+    """Under a grasp_hold, the problem with the catch point bounded to the interval of the
+    start's curve where a catch leaves room for the hold (the one holding the start's point, or
+    the nearest); None if that curve has none. Without a hold, ``problem`` itself."""
+    if not getattr(scenario, "grasp_hold", 0.0) > 0.0 or start.get("curve") is None:
+        return problem
+    from intercept.planner import hold_windows
+
+    spans = hold_windows(scenario).get(tuple(start["curve"]))  # cheap: the paths are kept in the table
+    if not spans:
+        return None
+    s0 = start.get("s", spans[0][0])
+    u, w = min(spans, key=lambda iv: 0.0 if iv[0] <= s0 <= iv[1] else min(abs(s0 - iv[0]), abs(s0 - iv[1])))
+    # 1e-7 m inside: a solver may take its bounds up to its own tolerance, and next to a
+    # singularity the hold's accelerations change fast along the belt
+    margin = min(1e-7, 0.25 * (w - u))
+    return dataclasses.replace(problem, s_lo=max(problem.s_lo, u + margin), s_hi=min(problem.s_hi, w - margin))
+
+
 def _solve_once(scenario, problem, built, backend, start, moving_end, label) -> dict:
+    held = _hold_problem(scenario, problem, start)
+    if held is None:
+        return {
+            "direction": start["direction"], "label": start["label"], "warm_start": start["source"],
+            "status": NLPStatus.INFEASIBLE, "return_status": "no_hold_window", "iterations": 0, "violation": math.inf,
+            "T": math.nan, "s": math.nan, "q_f": np.array(start["guess"][1], dtype=float), "trajectory": None,
+            "objective": None, "solve_time_s": 0.0, "verdict": None,
+            "note": "no catch on this start's curve leaves room for the grasp_hold",
+        }
+    problem = held
     nlp = built.nlp
     inst = nlp.instance(problem, start["direction"], label, start["guess"])
     out = backend.solve(built, inst)
@@ -283,7 +324,9 @@ def solve_rendezvous(
             curve) or "cold" (starts on the :data:`COLD_STARTS` best curves of a coarse table of
             the window; no search). A search that finds nothing falls back to the cold starts.
         N: number of intervals of the trajectory formulation (2..:data:`MAX_N`; ignored by "endpoint").
-        match_belt_velocity: trajectory only: the tool ends moving with the belt instead of at rest.
+        match_belt_velocity: trajectory only: the tool ends moving with the belt instead of at rest
+            (always so under the scenario's catch="velocity-matched" rule, whose grasp_hold also
+            shortens the window and is checked on the answer).
 
     Returns:
         An :class:`NLPResult`, also when there is no catch (``success=False``, status INFEASIBLE)
@@ -310,6 +353,11 @@ def solve_rendezvous(
         raise InvalidInput(f"N = {N!r} must be an integer from 2 to {MAX_N} (number of trajectory intervals)")
     if not isinstance(match_belt_velocity, (bool, np.bool_)):
         raise InvalidInput(f"match_belt_velocity must be True or False, got {match_belt_velocity!r}")
+    if getattr(scenario, "catch", "at-rest") == "velocity-matched":
+        if formulation != "trajectory":
+            raise InvalidInput("the scenario's catch rule is 'velocity-matched': only formulation='trajectory' has the "
+                               "joint velocities it needs (the endpoint NLP arrives at rest)")
+        match_belt_velocity = True
     if match_belt_velocity and formulation != "trajectory":
         raise InvalidInput("match_belt_velocity=True needs formulation='trajectory' (the endpoint NLP has no velocities)")
     if formulation == "endpoint" and scenario.v0 is not None and np.any(scenario.v0 != 0):
@@ -325,7 +373,9 @@ def solve_rendezvous(
             catch_time=None, s=None, q_f=None, swivel=scenario.swivel, objective=None, solve_time_s=0.0,
             warm_start="cold", constraint_violation=math.inf, trajectory=None,
             message=(f"the object (at s = {scenario.object_position(scenario.t_now):.4g} m at t_now) has already "
-                     f"left the tracking window [{scenario.conveyor.s_min:.4g}, {scenario.conveyor.s_max:.4g}] m"),
+                     f"left the tracking window [{scenario.conveyor.s_min:.4g}, {scenario.conveyor.s_max:.4g}] m"
+                     + (f", less the grasp_hold's {scenario.grasp_hold:g} s of belt travel ({problem.s_hi:.4g} m)"
+                        if getattr(scenario, "grasp_hold", 0.0) > 0 else "")),
             **common,
         )
 

@@ -12,7 +12,7 @@ gives the stage sizes (``N`` and per-stage ``nx``, ``nu``, ``ng`` lists of lengt
     minimise    T
     subject to  X_0 = (q0, v0, T),  gap-closing dynamics on every interval
                 |a_k| <= a_max, |qd_k| <= v_max, q_lower <= q_k <= q_upper   (bounds, every node)
-                sign * qd_k,0 >= 0 on every node for swivel "cw"/"ccw"
+                sign * qd_k,0 >= 0 on every node for swivel "cw"/"ccw" (at rest only)
                 q_N within the limits, base on the allowed side (RendezvousProblem.target_bounds)
                 sign_k flag_k(q_N) >= 0: the branch's shoulder/elbow/wrist flags (analytic IK arms)
                 tool pose at q_N = grasp pose at s(T), trace(R_grasp^T R(q_N)) >= 1
@@ -121,7 +121,10 @@ def build_trajectory(robot, N: int = 40, match_belt_velocity: bool = False) -> T
         nlp.flag_bounds(lbg_i, ubg_i, label)
         T_lo, T_hi = problem.T_bounds
         T_lo = max(T_lo, problem.t_now + 1e-3)
-        sign = swivel_sign(robot, direction)
+        # at rest: the base turns one way all along (a time-optimal move to a target at rest is
+        # monotone); arriving with the belt's velocity it may have to turn back at the end, so
+        # the rule is the search's there: the target on the allowed side (target_bounds)
+        sign = 0.0 if match_belt_velocity else swivel_sign(robot, direction)
         v_lo, v_hi = -problem.v_max.copy(), problem.v_max.copy()
         if sign > 0:
             v_lo[0] = 0.0
