@@ -53,7 +53,7 @@ def _with_meta(d: dict, scenario) -> dict:
 
 def _apply_overrides(scenario, args):
     """The command line's what-ifs on a loaded scenario: --timing, --swivel, --speed, --detect,
-    --t-now (each checked by the scenario's own constructors: a bad value names itself)."""
+    --t-now, --catch, --hold (each checked by the scenario's own constructors: a bad value names itself)."""
     import dataclasses
 
     from .exceptions import InvalidInput
@@ -73,6 +73,12 @@ def _apply_overrides(scenario, args):
         changes["obj"] = ConveyedObject(float(s_d), float(t_d))
     if getattr(args, "t_now", None) is not None:
         changes["t_now"] = float(args.t_now)
+    if getattr(args, "catch", None) is not None:
+        changes["catch"] = args.catch
+    if getattr(args, "hold", None) is not None:
+        changes["grasp_hold"] = float(args.hold)
+        if args.hold > 0 and getattr(args, "catch", None) is None:
+            changes["catch"] = "velocity-matched"  # a hold follows the belt: only a moving catch can
     return scenario.replace(**changes) if changes else scenario
 
 
@@ -84,6 +90,10 @@ def _add_overrides(parser, *, swivel: bool = True) -> None:
     parser.add_argument("--detect", type=float, nargs=2, default=None, metavar=("S_D", "T_D"),
                         help="override the detection: the object at belt coordinate S_D [m] at time T_D [s]")
     parser.add_argument("--t-now", type=float, default=None, metavar="T", help="override the robot's start time [s]")
+    parser.add_argument("--catch", choices=("at-rest", "velocity-matched"), default=None,
+                        help="override the catch rule: arrive at rest (the paper's) or moving with the belt")
+    parser.add_argument("--hold", type=float, default=None, metavar="SECONDS",
+                        help="override grasp_hold: follow the belt for SECONDS after the catch (implies --catch velocity-matched)")
 
 
 def _fmt(v, unit="", digits=4):
@@ -134,8 +144,10 @@ def _cmd_solve(args) -> int:
             d["details"].pop("iterates", None)
         print(json.dumps(_with_meta(d, scenario), indent=2))
         return 0
+    rule = "" if scenario.catch == "at-rest" else (
+        f", catch {scenario.catch}" + (f", hold {scenario.grasp_hold:g} s" if scenario.grasp_hold else ""))
     print(f"scenario {scenario.name} ({scenario.robot.name}, belt {scenario.conveyor.speed:g} m/s, "
-          f"swivel {scenario.swivel}, branch {scenario.branch}, timing {scenario.timing}), method {sol.method}")
+          f"swivel {scenario.swivel}, branch {scenario.branch}, timing {scenario.timing}{rule}), method {sol.method}")
     print(f"  status          {sol.status.value}")
     if sol.found:
         print(f"  mode            {sol.mode.value}")
@@ -182,6 +194,8 @@ def _compare_runs(scenario, methods: str | None):
     runs = [("newton", {}), ("improved", {}), ("bisection", {})]
     if scenario.timing == "trapezoid":  # the NLP models the trapezoid law only
         for formulation in FORMULATIONS:
+            if formulation == "endpoint" and scenario.catch == "velocity-matched":
+                continue  # the endpoint NLP arrives at rest
             for solver in available_solvers():
                 runs.append(("casadi", {"formulation": formulation, "solver": solver}))
     runs.append(("auto", {}))
@@ -370,7 +384,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_overrides(s)
     s.add_argument("--tol", type=float, default=1e-4, help="tolerance on |t_o - t_r| in s (default 1e-4)")
     s.add_argument("--at", type=float, default=None, metavar="S", help="instead of planning, assess a robot sent to belt point S [m]")
-    s.add_argument("--formulation", default="endpoint", choices=FORMULATIONS, help="NLP formulation (methods casadi, auto)")
+    s.add_argument("--formulation", default=None, choices=FORMULATIONS,
+                   help="NLP formulation (methods casadi, auto; default endpoint, trajectory under --catch velocity-matched)")
     s.add_argument("--solver", default="ipopt", choices=KNOWN_SOLVERS, help="NLP back end (methods casadi, auto)")
     s.add_argument("--warm-start", default="search", choices=WARM_STARTS, help="NLP initial guess: the search's answer or cold from q0")
     s.add_argument("-N", type=int, default=40, help="intervals of the trajectory formulation (default 40)")
@@ -426,7 +441,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 #: Options whose value is a number, possibly negative in scientific notation (argparse takes
 #: "-1e-3" for an option, not a value: it only knows plain negative numbers like "-0.001").
-_NUMBER_OPTIONS = ("--at", "--tol", "--speed", "--t-now")
+_NUMBER_OPTIONS = ("--at", "--tol", "--speed", "--t-now", "--hold")
 
 
 def _join_number_options(argv: list[str]) -> list[str]:

@@ -418,19 +418,22 @@ def _catch_rule(scenario: Scenario, sol: Solution, t0: float) -> Solution:
         why = "the belt's velocity at the catch needs joint velocities above the limits"
     else:
         qd = np.clip(qd, -robot.v_max, robot.v_max)  # an NLP answer on a velocity bound, to its tolerance
-        law = scenario.arrival_model.timing
-        T = sol.catch_time - scenario.t_now
-        traj = law.trajectory_to_state(scenario.q0, q, qd, scenario.v0, duration=T)
-        if abs(traj.duration - T) > 1e-9:
-            why = (f"the approach cannot be stretched to end exactly at the catch ({T:.9g} s after t_now; "
-                   f"Ruckig's nearest is {traj.duration:.9g} s)")
-        else:
+        from intercept.models.trajectory import matched_approach
+
+        traj, delay, why = matched_approach(scenario, q, qd, sol.catch_time - scenario.t_now)
+        if traj is None and sol.details.get("formulation") == "trajectory" and sol.details.get("trajectory") is not None:
+            # the NLP's own motion reaches the state within the limits at its nodes (it may where
+            # the time-optimal Ruckig motion leaves them: the search's t_r is inf there)
+            sol = replace(sol, message=sol.message + f"; its own motion (details['trajectory']) is the approach: {why}")
+            delay, why = 0.0, ""
+        if not why:
             why = hold_violation(robot, scenario.conveyor, q, sol.s, scenario.grasp_hold)
     if why:
         return _no_solution(sol.method, t0, sol.window, f"the {sol.mode.value} catch at s = {sol.s:.6g} m found by "
                             f"{sol.method} is not executable under the velocity-matched rule: {why}; no catch is claimed",
                             sol.evaluations, sol.iterations, {**sol.details, "rejected_catch": sol.to_dict()})
     details = {**sol.details, "catch_rule": "velocity-matched", "earliest_arrival": sol.robot_arrival,
+               "start_delay": delay,
                "target_velocity": qd.tolist(), "grasp_hold": scenario.grasp_hold, "meeting_evaluations": extra}
     return replace(sol, robot_arrival=sol.catch_time, details=details, solve_time_s=time.perf_counter() - t0,
                    evaluations=sol.evaluations + extra,

@@ -326,12 +326,13 @@ class ArrivalModel(TableMixin):
         """Minimum time [s] to the target *state* of the velocity-matched rule at joint target
         ``target``: ``q_f = target``, ``qd_f = J(q_f)^+ [v_belt; 0]``
         (:func:`~intercept.models.hold.target_velocity`); ``inf`` where that velocity exceeds a
-        joint's limit or the configuration is singular."""
+        joint's limit, the configuration is singular, or the time-optimal motion to that state
+        takes a joint outside its position limits on the way."""
         q = np.asarray(target, dtype=float)
         qd = target_velocity(self.robot, self.conveyor, q)
         if qd is None or np.any(np.abs(qd) > self._v):
             return math.inf
-        return float(self.timing.duration_to_state(self.q0, q, qd, self.v0))
+        return self.timing.duration_to_state_within(self.q0, q, qd, self.v0, self._lo, self._hi)
 
     def _duration_list(self, target: list) -> float:
         if self._matched:
@@ -361,7 +362,8 @@ class ArrivalModel(TableMixin):
         target, label, direction, d = cand
         if not math.isfinite(d):  # velocity-matched: the belt's velocity is beyond the joints' limits there
             return RobotArrival(s, math.inf, math.inf, None, "none",
-                                "moving with the belt there needs a joint velocity above its limit (velocity-matched catch)")
+                                "no velocity-matched arrival there: moving with the belt needs a joint velocity above its "
+                                "limit, or the fastest motion to that state leaves a joint's limits")
         q = np.array(target, dtype=float)
         q.setflags(write=False)
         swivel = direction if abs(target[0] - self._q0_l[0]) >= 1e-12 else "none"

@@ -278,6 +278,41 @@ def synchronised_trapezoid(q_from: Any, q_to: Any, duration: float, v_max: Any, 
 # --------------------------------------------------------------------------------------------
 
 
+def position_range(trajectory: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Each joint's lowest and highest position [rad] along a ``ruckig.Trajectory``, exactly,
+    from its profiles (per segment the position is a cubic in time: its ends and the zeros of the
+    velocity inside it). Ruckig's own ``position_extrema`` misses interior extrema in some
+    profiles (pantor/ruckig#215, fixed only in Ruckig Pro)."""
+    lows, highs = [], []
+    for per_dof in zip(*trajectory.profiles):  # sections x DOFs -> per DOF, its sections
+        lo = hi = None
+        for prof in per_dof:
+            for seg in (prof.brake, prof):
+                ts, ps, vs, accs, js = list(seg.t), list(seg.p), list(seg.v), list(seg.a), list(seg.j)
+                for k, T in enumerate(ts):
+                    if not T > 0.0:
+                        continue
+                    p0, v0, a0, j0 = ps[k], vs[k], accs[k], js[k]
+                    taus = [0.0, T]
+                    if j0 != 0.0:
+                        disc = a0 * a0 - 2.0 * j0 * v0
+                        if disc >= 0.0:
+                            r = math.sqrt(disc)
+                            taus += [(-a0 + r) / j0, (-a0 - r) / j0]
+                    elif a0 != 0.0:
+                        taus.append(-v0 / a0)
+                    for tau in taus:
+                        if 0.0 <= tau <= T:
+                            x = p0 + tau * (v0 + tau * (0.5 * a0 + tau * j0 / 6.0))
+                            lo = x if lo is None or x < lo else lo
+                            hi = x if hi is None or x > hi else hi
+            if lo is None:  # a zero-length motion
+                lo = hi = float(list(prof.p)[-1])
+        lows.append(lo)
+        highs.append(hi)
+    return np.array(lows, dtype=float), np.array(highs, dtype=float)
+
+
 class TimingLaw(ABC):
     """How long a robot arm takes to move between two joint configurations.
 
@@ -401,6 +436,22 @@ class TimingLaw(ABC):
             InterceptError: Ruckig could not calculate the trajectory (its Result is named).
         """
         return self._state_law()._state(q_from, q_to, v_from, v_to, None, lambda t: float(t.duration))
+
+    def duration_to_state_within(self, q_from: Any, q_to: Any, v_to: Any, v_from: Any, lower: Any,
+                                 upper: Any) -> float:
+        """:meth:`duration_to_state`, or ``inf`` if that time-optimal motion takes a joint outside
+        ``[lower, upper]`` on the way (moving to a target *with* a velocity, a joint may
+        overshoot or back up; Ruckig's open-source version does not take position limits;
+        :func:`position_range`)."""
+        lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+
+        def read(t):
+            pmin, pmax = position_range(t)
+            if np.any(pmin < lo - 1e-9) or np.any(pmax > hi + 1e-9):
+                return math.inf
+            return float(t.duration)
+
+        return self._state_law()._state(q_from, q_to, v_from, v_to, None, read)
 
     def trajectory_to_state(self, q_from: Any, q_to: Any, v_to: Any, v_from: Any = None,
                             duration: float | None = None) -> Any:

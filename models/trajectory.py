@@ -22,7 +22,7 @@ from intercept.exceptions import InvalidInput
 
 from .timing import synchronised_trapezoid
 
-__all__ = ["JointTrajectory", "catch_trajectory", "MAX_SAMPLES"]
+__all__ = ["JointTrajectory", "catch_trajectory", "matched_approach", "MAX_SAMPLES"]
 
 MAX_SAMPLES = 1_000_000  # samples of one trajectory (dt = 1e-5 s over 10 s)
 
@@ -115,6 +115,46 @@ def _grid(t0: float, t_end: float, dt: float, instants) -> np.ndarray:
     return np.unique(np.concatenate([grid[grid < t_end - 1e-12], list(instants), [t_end]]))
 
 
+def _leaves_limits(robot: Any, traj: Any) -> str:
+    from .timing import position_range
+
+    pmin, pmax = position_range(traj)
+    for j in range(robot.nq):
+        if pmin[j] < robot.q_lower[j] - 1e-9 or pmax[j] > robot.q_upper[j] + 1e-9:
+            return (f"joint {robot.joint_names[j]!r} to [{pmin[j]:.6g}, {pmax[j]:.6g}], outside its limits "
+                    f"[{robot.q_lower[j]:.6g}, {robot.q_upper[j]:.6g}]")
+    return ""
+
+
+def matched_approach(scenario: Any, q_f: Any, qd_f: Any, T: float):
+    """The approach of a velocity-matched catch: from the start state to ``(q_f, qd_f)`` in
+    exactly ``T`` [s]. Ruckig's trajectory stretched to ``T`` (``minimum_duration``) if it stays
+    within the joint limits; else, from a start at rest, the time-optimal trajectory started
+    ``T - T_min`` later (the robot waits at its start pose; that trajectory is within the limits
+    wherever t_r is finite). Ruckig's open-source version takes no position limits, hence the check.
+
+    Returns:
+        ``(trajectory, delay [s], why)``: a ``ruckig.Trajectory`` and the wait before it, or
+        ``(None, 0, reason)`` when neither fits.
+    """
+    robot = scenario.robot
+    law = scenario.arrival_model.timing
+    traj = law.trajectory_to_state(scenario.q0, q_f, qd_f, scenario.v0, duration=T)
+    if abs(traj.duration - T) > 1e-9:
+        return None, 0.0, (f"the approach cannot be stretched to end exactly at the catch ({T:.9g} s after t_now; "
+                           f"Ruckig's nearest is {traj.duration:.9g} s)")
+    out = _leaves_limits(robot, traj)
+    if not out:
+        return traj, 0.0, ""
+    if scenario.v0 is not None and np.any(scenario.v0 != 0):
+        return None, 0.0, f"the approach stretched to the catch time takes {out}, and the robot starts moving"
+    fastest = law.trajectory_to_state(scenario.q0, q_f, qd_f, None)
+    late = _leaves_limits(robot, fastest)
+    if late or fastest.duration > T + 1e-9:
+        return None, 0.0, f"the approach stretched to the catch time takes {out}, and so does the fastest one"
+    return fastest, max(0.0, T - fastest.duration), ""
+
+
 def _matched_trajectory(scenario: Any, q_target: Any, arrival: float, catch: float, dt: float, s: float | None) -> JointTrajectory:
     from .hold import follow_belt, target_velocity
 
@@ -136,20 +176,21 @@ def _matched_trajectory(scenario: Any, q_target: Any, arrival: float, catch: flo
         raise InvalidInput(f"moving with the belt needs joint {robot.joint_names[j]!r} at {qd_f[j]:.6g} rad/s, "
                            f"beyond its limit {robot.v_max[j]:.6g} rad/s")
     qd_f = np.clip(qd_f, -robot.v_max, robot.v_max)
-    law = scenario.arrival_model.timing
     T = catch - t0
-    traj = law.trajectory_to_state(scenario.q0, qf, qd_f, scenario.v0, duration=T)
-    if abs(traj.duration - T) > 1e-9:
-        raise InvalidInput(f"the approach cannot be stretched to end exactly at the catch ({T:.9g} s; Ruckig's "
-                           f"nearest is {traj.duration:.9g} s)")
+    traj, delay, why = matched_approach(scenario, qf, qd_f, T)
+    if traj is None:
+        raise InvalidInput(why)
     hold = float(scenario.grasp_hold)
-    t = _grid(t0, catch + hold, dt, [catch])
+    t = _grid(t0, catch + hold, dt, [catch] + ([t0 + delay] if delay > 0 else []))
     tau = t - t0
     approach = t <= catch
     nq = robot.nq
     q, qd, qdd = np.zeros((t.size, nq)), np.zeros((t.size, nq)), np.zeros((t.size, nq))
     for k in np.nonzero(approach)[0]:
-        p, v, a = traj.at_time(min(float(tau[k]), traj.duration))
+        if tau[k] < delay:  # waiting at the start pose, at rest, until the approach has to begin
+            q[k] = scenario.q0
+            continue
+        p, v, a = traj.at_time(min(float(tau[k]) - delay, traj.duration))
         q[k], qd[k], qdd[k] = p, v, a
     k_c = int(np.nonzero(approach)[0][-1])  # the catch instant: the target state exactly
     q[k_c], qd[k_c] = qf, qd_f
@@ -162,7 +203,7 @@ def _matched_trajectory(scenario: Any, q_target: Any, arrival: float, catch: flo
         q[after], qd[after] = Qh, Vh
         qdd[after & ~approach] = Ah[1:]  # the catch sample keeps the approach's end (zero) acceleration
     tool = np.array([robot.tool_position(row) for row in q])
-    phase = tuple("hold" if tk > catch + 1e-12 else "approach" for tk in t)
+    phase = tuple("hold" if tk > catch + 1e-12 else "start-wait" if tk < t0 + delay - 1e-12 else "approach" for tk in t)
     return JointTrajectory(_freeze(t), _freeze(q), _freeze(qd), _freeze(qdd), _freeze(tool), phase, dt,
                            tuple(robot.joint_names), catch, catch, scenario.timing)
 
@@ -180,7 +221,9 @@ def catch_trajectory(scenario: Any, q_target: Any, arrival: float, catch: float,
 
     Under the scenario's ``catch="velocity-matched"`` rule the approach ends exactly at
     ``catch`` (``arrival`` must equal it) in the target state ``(q_target, J^+ [v_belt; 0])``:
-    Ruckig's trajectory with ``minimum_duration`` (unlimited jerk for the trapezoid law); then,
+    Ruckig's trajectory with ``minimum_duration`` (unlimited jerk for the trapezoid law), or
+    where that one leaves the joint limits the fastest one started later (phase
+    ``"start-wait"`` before it; :func:`matched_approach`); then,
     for ``grasp_hold`` seconds, the tool follows the object on the belt (phase ``"hold"``,
     :func:`~intercept.models.hold.follow_belt`). ``s`` [m] is the catch point (default: the belt
     coordinate of the tool at ``q_target``).

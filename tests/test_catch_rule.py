@@ -1,0 +1,268 @@
+"""The velocity-matched catch rule and the grasp hold (issue 10), against independent references:
+a closed-form minimum time of the double integrator to a moving target, Pinocchio's FK
+(finite differences for the tool velocity), dense scans of t_r and of the hold, the NLP."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from intercept import Scenario, plan
+from intercept.exceptions import InvalidInput, InvalidScenario
+from intercept.models.hold import hold_violation, target_velocity
+from intercept.models.random_scenarios import random_scenarios
+from intercept.models.scenario import preset_names
+from intercept.models.timing import make_timing
+
+VM = "velocity-matched"
+PRESETS = [n for n in preset_names() if n != "too-fast"]
+
+
+def _one_joint_time(d: float, vf: float, v: float, a: float) -> float:
+    """Minimum time of a double integrator (|qd| <= v, |qdd| <= a) from rest to position ``d``
+    with velocity ``vf`` (|vf| <= v), derived by hand: accelerate to a peak (or cruise) and
+    brake to vf when there is room to reach vf; else back up to ``d - vf^2 / (2a)``, stop, and
+    accelerate through to ``(d, vf)``."""
+    if vf < 0:
+        d, vf = -d, -vf
+    if d >= vf * vf / (2 * a):
+        vp = math.sqrt(a * d + vf * vf / 2)
+        if vp <= v:
+            return vp / a + (vp - vf) / a
+        return v / a + (v - vf) / a + (d - v * v / (2 * a) - (v * v - vf * vf) / (2 * a)) / v
+    back = abs(d - vf * vf / (2 * a))
+    t_back = 2 * math.sqrt(back / a) if back < v * v / a else back / v + v / a
+    return t_back + vf / a
+
+
+# ------------------------------------------------------------------ timing to a moving target
+def test_duration_to_state_is_the_closed_form():
+    rng = np.random.default_rng(3)
+    for _ in range(400):
+        n = int(rng.integers(1, 7))
+        v, a = rng.uniform(0.5, 3, n), rng.uniform(1, 20, n)
+        q1, vf = rng.uniform(-3, 3, n), rng.uniform(-1, 1, n) * v
+        law = make_timing("trapezoid", v, a)
+        ref = max(_one_joint_time(q1[j], vf[j], v[j], a[j]) for j in range(n))
+        assert law.duration_to_state(np.zeros(n), q1, vf) == pytest.approx(ref, rel=1e-12, abs=1e-12)
+
+
+def test_duration_to_a_rest_target_is_the_trapezoid():
+    rng = np.random.default_rng(4)
+    for _ in range(100):
+        v, a = rng.uniform(0.5, 3, 6), rng.uniform(1, 20, 6)
+        q0, q1 = rng.uniform(-3, 3, 6), rng.uniform(-3, 3, 6)
+        law = make_timing("trapezoid", v, a)
+        assert law.duration_to_state(q0, q1, np.zeros(6)) == pytest.approx(law.duration(q0, q1), rel=1e-12)
+
+
+def test_stretched_trajectory_ends_in_the_state_at_the_asked_time():
+    law = make_timing("ruckig", [1.0, 2.0], [3.0, 4.0], [30.0, 40.0])
+    q0, q1, vf = np.array([0.1, -0.2]), np.array([1.0, 0.4]), np.array([0.3, -0.5])
+    T_min = law.duration_to_state(q0, q1, vf)
+    traj = law.trajectory_to_state(q0, q1, vf, duration=T_min + 0.37)
+    assert traj.duration == pytest.approx(T_min + 0.37, abs=1e-12)
+    p, v, acc = traj.at_time(traj.duration)
+    np.testing.assert_allclose(p, q1, atol=1e-12)
+    np.testing.assert_allclose(v, vf, atol=1e-12)
+
+
+def test_target_velocity_beyond_the_limit_is_refused():
+    law = make_timing("trapezoid", [1.0], [2.0])
+    with pytest.raises(InvalidInput, match=r"v_to\[0\] = 1.5"):
+        law.duration_to_state([0.0], [1.0], [1.5])
+
+
+# ------------------------------------------------------------------ the grasp state
+@pytest.mark.parametrize("name", ["front-center", "rear-center", "irb120-belt"])
+def test_target_velocity_moves_the_tool_with_the_belt(name):
+    sc = Scenario.preset(name) if name in preset_names() else Scenario.from_dict(random_scenarios(5, 2)[1])
+    r, conv = sc.robot, sc.conveyor
+    data = r.model.createData()
+    for s in np.linspace(conv.s_min, conv.s_max, 9):
+        arr = sc.robot_arrival(float(s))
+        if not arr.reachable:
+            continue
+        qd = target_velocity(r, conv, arr.q)
+        eps = 1e-6
+        pin.framesForwardKinematics(r.model, data, arr.q + eps * qd)
+        Mp = data.oMf[r.tool_frame_id].copy()
+        pin.framesForwardKinematics(r.model, data, arr.q - eps * qd)
+        Mm = data.oMf[r.tool_frame_id].copy()
+        v = (Mp.translation - Mm.translation) / (2 * eps)
+        w = pin.log3(Mp.rotation @ Mm.rotation.T) / (2 * eps)
+        np.testing.assert_allclose(v, conv.direction * conv.speed, atol=1e-6)
+        np.testing.assert_allclose(w, 0.0, atol=1e-6)
+
+
+# ------------------------------------------------------------------ the search under the rule
+def _matched(d: dict, hold: float = 0.0, timing: str | None = None) -> Scenario:
+    d = dict(d, catch=VM, grasp_hold=hold)
+    if timing is not None:
+        d["timing"] = timing
+    return Scenario.from_dict(d)
+
+
+def _cases(hold: float = 0.0, count: int = 16):
+    out = [(n, Scenario.preset(n).replace(catch=VM, grasp_hold=hold)) for n in PRESETS]
+    out += [(f"random-7-{k}", _matched(d, hold)) for k, d in enumerate(random_scenarios(7, count))]
+    return out
+
+
+def _dense_first(sc: Scenario, sol, hold: float, n: int = 2001):
+    """The first admissible point of a dense scan (t_r <= t_o, then the hold checked), and the
+    grid spacing."""
+    lo, hi = sol.window if sol.window is not None else (sc.conveyor.s_min, sc.conveyor.s_max)
+    xs = np.linspace(lo, hi, n)
+    c1, c2 = sc.object_line
+    ok = xs[sc.robot_arrival_times(xs) <= c1 * xs + c2]
+    for x in ok:
+        if hold == 0.0:
+            return float(x), xs[1] - xs[0]
+        arr = sc.robot_arrival(float(x))
+        if arr.reachable and not hold_violation(sc.robot, sc.conveyor, arr.q, float(x), hold):
+            return float(x), xs[1] - xs[0]
+    return None, xs[1] - xs[0]
+
+
+@pytest.mark.parametrize("hold", [0.0, 0.2])
+def test_search_finds_the_dense_scans_earliest_catch(hold):
+    found = 0
+    for name, sc in _cases(hold):
+        sol = plan(sc)
+        first, step = _dense_first(sc, sol, hold)
+        assert sol.found == (first is not None), (name, sol.message)
+        if sol.found:
+            found += 1
+            # never later than the scan's first admissible point; earlier by less than one cell
+            assert first - step - 1e-9 <= sol.s <= first + 1e-9, (name, sol.s, first)
+            assert sol.robot_arrival == sol.catch_time  # the approach ends at the catch
+            assert sol.details["earliest_arrival"] <= sol.catch_time + 1e-12
+            assert abs(sol.catch_time - sc.object_arrival_time(sol.s)) < 1e-9  # the meeting is exact
+    assert found >= 10
+
+
+def test_ruckig_law_search_matches_the_dense_scan():
+    for name, sc in _cases(0.0, 10):
+        sc = sc.replace(timing="ruckig")
+        sol = plan(sc)
+        first, step = _dense_first(sc, sol, 0.0)
+        assert sol.found == (first is not None), name
+        if sol.found:
+            assert first - step - 1e-9 <= sol.s <= first + 1e-9, (name, sol.s, first)
+
+
+def test_at_rest_is_unchanged_by_default():
+    for n in PRESETS:
+        sc = Scenario.preset(n)
+        assert sc.catch == "at-rest" and sc.grasp_hold == 0.0
+        assert "catch" not in sc.to_dict()
+
+
+# ------------------------------------------------------------------ the executable trajectory
+@pytest.mark.parametrize("timing", ["trapezoid", "ruckig"])
+def test_velocity_matched_trajectory(timing):
+    checked = 0
+    for name, sc in _cases(0.3, 12):
+        sc = sc.replace(timing=timing)
+        sol = plan(sc)
+        if not sol.found:
+            continue
+        tr = sol.trajectory(0.004)
+        r = sc.robot
+        data = r.model.createData()
+        assert tr.t[0] == sc.t_now
+        np.testing.assert_allclose(tr.q[0], sc.q0, atol=1e-12)
+        np.testing.assert_allclose(tr.qd[0], 0.0 if sc.v0 is None else sc.v0, atol=1e-12)
+        assert np.all(tr.q >= r.q_lower - 1e-9) and np.all(tr.q <= r.q_upper + 1e-9), name
+        assert np.all(np.abs(tr.qd) <= r.v_max * (1 + 1e-6)), name
+        assert np.all(np.abs(tr.qdd) <= r.a_max * (1 + 1e-6)), name
+        k = int(np.nonzero(np.isclose(tr.t, sol.catch_time, rtol=0, atol=1e-12))[0][0])
+        np.testing.assert_allclose(tr.q[k], sol.q, atol=1e-9)
+        J = pin.computeFrameJacobian(r.model, data, tr.q[k], r.tool_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        twist = J @ tr.qd[k]
+        np.testing.assert_allclose(twist[:3], sc.conveyor.direction * sc.conveyor.speed, atol=1e-6)
+        np.testing.assert_allclose(twist[3:], 0.0, atol=1e-6)
+        hold = np.array(tr.phase) == "hold"
+        assert tr.t[-1] == pytest.approx(sol.catch_time + 0.3, abs=1e-12)
+        for t, q in zip(tr.t[hold], tr.q[hold]):
+            pin.framesForwardKinematics(r.model, data, q)
+            on_object = sc.conveyor.grasp_position(sc.object_position(float(t)))
+            assert np.max(np.abs(data.oMf[r.tool_frame_id].translation - on_object)) < 1e-6, (name, t)
+        checked += 1
+    assert checked >= 6
+
+
+# ------------------------------------------------------------------ the NLP under the rule
+@pytest.mark.parametrize("hold", [0.0, 0.2])
+def test_trajectory_nlp_agrees_with_the_search(hold):
+    both = 0
+    for name, sc in _cases(hold, 16):
+        if sc.timing != "trapezoid":
+            continue
+        a = plan(sc)
+        for solver in ("fatrop", "ipopt"):
+            b = plan(sc, method="casadi", solver=solver, N=40)
+            assert a.found == b.found, (name, solver, a.message, b.message)
+            if a.found:
+                assert b.details["formulation"] == "trajectory"
+                assert abs(a.catch_time - b.catch_time) <= 0.01 * a.catch_time, (name, solver)
+                both += 1
+    assert both >= 8
+
+
+def test_endpoint_nlp_refuses_the_moving_catch():
+    sc = Scenario.preset("front-center").replace(catch=VM)
+    with pytest.raises(InvalidInput, match="formulation='trajectory'"):
+        plan(sc, method="casadi", formulation="endpoint")
+
+
+# ------------------------------------------------------------------ inputs
+@pytest.mark.parametrize("hold, match", [(-0.1, "grasp_hold = -0.1"), (float("nan"), "grasp_hold"),
+                                         ("1", "grasp_hold must be a number"), (61.0, "between 0 and 60")])
+def test_bad_hold_is_refused(hold, match):
+    with pytest.raises(InvalidScenario, match=match):
+        Scenario.preset("front-center").replace(catch=VM, grasp_hold=hold)
+
+
+def test_hold_needs_the_moving_catch_and_a_known_rule():
+    with pytest.raises(InvalidScenario, match="needs catch 'velocity-matched'"):
+        Scenario.preset("front-center").replace(grasp_hold=0.2)
+    with pytest.raises(InvalidScenario, match="catch = 'on-the-fly'"):
+        Scenario.preset("front-center").replace(catch="on-the-fly")
+
+
+def test_scenario_file_round_trip_and_schema():
+    jsonschema = pytest.importorskip("jsonschema")
+    sc = Scenario.preset("front-center").replace(catch=VM, grasp_hold=0.25)
+    d = sc.to_dict()
+    assert d["catch"] == VM and d["grasp_hold"] == 0.25
+    again = Scenario.from_dict(d)
+    assert (again.catch, again.grasp_hold) == (VM, 0.25)
+    schema = Scenario.json_schema()
+    jsonschema.validate(d, schema)
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate({**d, "catch": "at-rest"}, schema)
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate({**d, "grasp_hold": -1}, schema)
+
+
+def test_cli_catch_and_hold(tmp_path):
+    out = tmp_path / "catch.json"
+    run = subprocess.run([sys.executable, "-m", "intercept", "solve", "--scenario", "front-center", "--hold", "0.3",
+                          "--json", "--trajectory", str(out)], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    d = json.loads(run.stdout)
+    assert d["details"]["catch_rule"] == VM and d["details"]["grasp_hold"] == 0.3
+    traj = json.loads(out.read_text())
+    assert "hold" in traj["phase"] and traj["catch"] == d["catch_time"]
+    bad = subprocess.run([sys.executable, "-m", "intercept", "solve", "--scenario", "front-center", "--catch", "at-rest",
+                          "--hold", "0.3"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and bad.stdout == ""
+    assert bad.stderr.count("\n") == 1 and "grasp_hold = 0.3" in bad.stderr
