@@ -221,3 +221,69 @@ assert c.start_branch is not None and np.all(c.t_r[np.isfinite(c.start_branch)] 
 assert anyb.catch_time < start.catch_time, "another branch catches earlier"
 print(f"start branch ({start.branch}): catch at {start.catch_time:.4f} s; any branch ({anyb.branch}, {anyb.swivel}): {anyb.catch_time:.4f} s")
 show(name)
+
+# %% [markdown]
+# ## At rest or moving with the belt
+#
+# The paper's $t_r$ brings the tool to the grasp pose at rest, so the object meets a stationary
+# gripper. Industrial conveyor tracking instead arrives *moving with the belt*: the scenario key
+# `"catch": "velocity-matched"` makes $t_r(s)$ the minimum time to the grasp pose with joint
+# velocity $\dot q_f = J(q_f)^+ [v_{belt}; 0]$ (Ruckig; for the trapezoid law with unlimited
+# jerk), and `"grasp_hold"` adds a stretch where the tool follows the object. How much later (or
+# earlier: arriving moving saves the braking where the arm already moves along the belt) is the
+# velocity-matched catch, across belt speeds?
+
+# %%
+import dataclasses
+
+speeds = np.linspace(0.2, 1.2, 6)
+rows = []
+for name in ("front-center", "rear-center"):
+    base = Scenario.preset(name)
+    for v in speeds:
+        sc_rest = base.replace(conveyor=dataclasses.replace(base.conveyor, speed=float(v)))
+        sc_vm = sc_rest.replace(catch="velocity-matched")
+        a, b = plan(sc_rest), plan(sc_vm)
+        rows.append((name, v, a.catch_time if a.found else np.nan, b.catch_time if b.found else np.nan))
+        if b.found:  # the meeting is exact and the tool moves with the belt there
+            assert abs(b.catch_time - sc_vm.object_arrival_time(b.s)) < 1e-9 and b.robot_arrival == b.catch_time
+for name, v, t_rest, t_vm in rows:
+    print(f"{name:13s} belt {v:.1f} m/s: at rest {t_rest:.4f} s, velocity-matched {t_vm:.4f} s, difference {1e3 * (t_vm - t_rest):+7.1f} ms")
+
+fig, ax = plt.subplots(figsize=(7, 3.2))
+for name, marker in (("front-center", "o"), ("rear-center", "s")):
+    r = [(v, 1e3 * (t_vm - t_rest)) for n, v, t_rest, t_vm in rows if n == name]
+    ax.plot([x for x, _ in r], [y for _, y in r], marker=marker, label=name)
+ax.axhline(0.0, color="0.3", lw=0.8)
+ax.set_xlabel("belt speed [m/s]")
+ax.set_ylabel("velocity-matched - at rest [ms]")
+ax.set_title("Catch time of the velocity-matched rule against the at-rest one (UR5, trapezoid law)")
+ax.legend()
+ax.grid(True, lw=0.3, alpha=0.5)
+plt.show()
+
+# %% [markdown]
+# The joint trajectories of the front-centre catch under both rules (250 Hz samples): at rest every
+# joint velocity comes to zero at the catch and the robot waits if it is early; velocity-matched,
+# the joints arrive with $J^+ v_{belt}$ and then follow the object for a 0.3 s hold.
+
+# %%
+from intercept.plotting import plot_joint_trajectory
+
+sc_rest = Scenario.preset("front-center")
+sc_hold = sc_rest.replace(catch="velocity-matched", grasp_hold=0.3)
+fig, axes = plt.subplots(3, 2, figsize=(12, 7), sharex="col")
+for col, sc in enumerate((sc_rest, sc_hold)):
+    sol = plan(sc)
+    traj = sol.trajectory(dt=0.004)
+    plot_joint_trajectory(traj, sc.robot, axes=axes[:, col])
+    axes[0, col].set_title(f"{sc.catch}" + (f", hold {sc.grasp_hold:g} s" if sc.grasp_hold else "")
+                           + f": catch at {sol.catch_time:.3f} s", pad=28)
+    hold = np.array(traj.phase) == "hold"
+    if hold.any():  # the tool stays on the moving object during the hold
+        on_object = np.array([sc.conveyor.grasp_position(sc.object_position(t)) for t in traj.t[hold]])
+        assert np.abs(traj.tool[hold] - on_object).max() < 1e-6
+        for ax in axes[:, col]:
+            ax.axvspan(traj.t[hold][0], traj.t[hold][-1], color="tab:green", alpha=0.12, lw=0)
+fig.tight_layout()
+plt.show()
