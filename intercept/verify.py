@@ -178,7 +178,8 @@ def _hash(d: dict) -> str:
 
 
 def _dense(sc, points: int) -> dict:
-    """The earliest admissible point of a dense scan of t_r (every allowed curve) over the window."""
+    """The earliest admissible point of a dense scan of t_r (every allowed curve) over the window
+    (with a grasp_hold, the first whose hold is checked clear at its samples)."""
     from .planner import search_window
 
     window, _ = search_window(sc)
@@ -188,6 +189,17 @@ def _dense(sc, points: int) -> dict:
     tr = sc.robot_arrival_times(xs)
     c1, c2 = sc.object_line
     ok = np.nonzero(tr <= c1 * xs + c2)[0]
+    hold = float(getattr(sc, "grasp_hold", 0.0))
+    if hold > 0.0 and ok.size:  # the first admissible point whose hold clears every limit
+        from .models.hold import hold_violation
+
+        for k, i in enumerate(ok.tolist()):
+            arr = sc.robot_arrival(float(xs[i]))
+            if arr.reachable and not hold_violation(sc.robot, sc.conveyor, arr.q, float(xs[i]), hold):
+                ok = ok[k:]
+                break
+        else:
+            ok = ok[:0]
     if ok.size == 0:
         return {"found": False, "s": None, "catch_time": None, "points": points}
     i = int(ok[0])
