@@ -18,10 +18,10 @@ def modules() -> list[str]:
     import importlib
 
     names = []
-    for pkg_name in ("intercept", "intercept.models", "intercept.search", "intercept.optim"):
+    for pkg_name in ("intercept", "intercept.models", "intercept.search", "intercept.optim", "intercept.plotting"):
         pkg = importlib.import_module(pkg_name)
         names.append(pkg_name)
-        # one level each (the four packages are flat); iter_modules, not walk_packages: the
+        # one level each (the packages are flat); iter_modules, not walk_packages: the
         # editable install's path mapping makes a recursive walk loop
         for info in pkgutil.iter_modules(pkg.__path__):
             if not info.ispkg and info.name != "__main__":
