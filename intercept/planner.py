@@ -111,14 +111,30 @@ def _no_solution(method, t0, window, message, evaluations=0, iterations=0, detai
     )
 
 
+def _intersect(a: list, b: list) -> list:
+    """The intersection of two sorted lists of closed intervals."""
+    out, i, j = [], 0, 0
+    while i < len(a) and j < len(b):
+        u, w = max(a[i][0], b[j][0]), min(a[i][1], b[j][1])
+        if w >= u:
+            out.append((u, w))
+        if a[i][1] < b[j][1]:
+            i += 1
+        else:
+            j += 1
+    return out
+
+
 def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, dt_r) -> list:
     """The parts of table piece ``pc`` (within ``[lo, hi]``) where a catch leaves room for the
-    scenario's hold: the tracking path through the piece is walked once
-    (:func:`~intercept.models.hold.path_violations`, kept in the table: it depends on the
-    robot, belt and start state only) and a catch is kept where its hold reaches neither a
-    sample breaking a joint limit nor the end of the path or of the tracking window. The
-    piece's exact ends are located for it (evaluations, counted, once per table)."""
-    from intercept.models.hold import hold_intervals, path_violations
+    scenario's hold. The tracking path through the piece is walked once
+    (:class:`~intercept.models.hold.BeltPath`, kept in the table: it depends on the robot, belt
+    and start state only); a catch keeps the 2*pi representatives its target has (the table's,
+    which may switch inside a piece), so the path's limit breaks are found per representative,
+    and a catch is kept where its hold reaches neither a break nor the end of the path or of the
+    tracking window (in a cell where the representative switches, under both). The piece's exact
+    ends are located for it (evaluations, counted, once per table)."""
+    from intercept.models.hold import BeltPath, hold_intervals
 
     conv = scenario.conveyor
     travel = conv.speed * scenario.grasp_hold
@@ -131,19 +147,46 @@ def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, d
         if not rec.reachable:
             return []
         s_a, q_a = pc.probe, rec.q
+        nodes: list = []
     else:
         e_l = sn[pc.first] if pc.left_out is None else am.located_edge(pc, "left", table)[0]
         e_r = sn[pc.last] if pc.right_out is None else am.located_edge(pc, "right", table)[0]
         s_a, q_a = sn[pc.first], table.targets[pc.key][pc.first]
-    ck = ("hold", pc.key, pc.first, pc.last, pc.island, scenario.grasp_hold)
-    intervals = table.located.get(ck)
-    if intervals is None:
-        path_lo, path_hi, bad = path_violations(scenario.robot, conv, q_a, s_a, e_l, min(e_r + travel, conv.s_max))
-        intervals = table.located[ck] = hold_intervals(path_lo, min(path_hi, conv.s_max), bad, travel)
+        nodes = list(range(pc.first, pc.last + 1))
+    ck = ("hold", pc.key, pc.first, pc.last, pc.island, pc.probe, scenario.grasp_hold)
+    hit = table.located.get(ck)
+    if hit is None:
+        path = BeltPath(scenario.robot, conv, q_a, s_a, e_l, min(e_r + travel, conv.s_max))
+        spans: dict = {}
+
+        def allowed(q, x):
+            shift = path.shift_of(x, q)
+            key = tuple(shift.tolist())
+            if key not in spans:
+                spans[key] = hold_intervals(path.lo, min(path.hi, conv.s_max), path.bad(shift), travel)
+            return spans[key]
+
+        if pc.island:
+            hit = _intersect(allowed(q_a, s_a), [(e_l, e_r)])
+        else:
+            T = table.targets[pc.key]
+            per_node = [allowed(T[i], sn[i]) for i in nodes]
+            cells = [((e_l, sn[nodes[0]]), per_node[0])]
+            for k in range(len(nodes) - 1):
+                both = per_node[k] if per_node[k] is per_node[k + 1] else _intersect(per_node[k], per_node[k + 1])
+                cells.append(((sn[nodes[k]], sn[nodes[k + 1]]), both))
+            cells.append(((sn[nodes[-1]], e_r), per_node[-1]))
+            hit = []
+            for cell, ok in cells:
+                for u, w in _intersect(ok, [cell]):
+                    if hit and u <= hit[-1][1]:
+                        hit[-1] = (hit[-1][0], max(hit[-1][1], w))  # touching at a node: one stretch
+                    else:
+                        hit.append((u, w))
+        table.located[ck] = hit
     out = []
-    d = table.duration_lists[pc.key]
     t_now = scenario.t_now
-    for u, w in intervals:
+    for u, w in hit:
         u, w = max(u, e_l, lo), min(w, e_r, hi)
         if not w > u:
             continue
@@ -151,6 +194,7 @@ def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, d
             probe = pc.probe if u < pc.probe < w else None
             out.append(SearchPiece(t_r, [], [], u, u, None, w, w, None, probe=probe, tag=pc, dt_r=dt_r))
             continue
+        d = table.duration_lists[pc.key]
         i, j = bisect.bisect_right(sn, u, pc.first, pc.last + 1), bisect.bisect_left(sn, w, pc.first, pc.last + 1)
         out.append(SearchPiece(t_r, sn[i:j], [t_now + v for v in d[i:j]], u, u, None, w, w, None, tag=pc, dt_r=dt_r))
     return out
@@ -248,6 +292,9 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
     if found.root is None:
         msg = ("t_r > t_o over the whole searched window: the robot cannot catch the object" if found.searched else
                "no IK branch reaches the part of the window the object has still to cross within the joint limits")
+        if scenario.grasp_hold > 0.0:
+            msg += (f" (with the grasp_hold of {scenario.grasp_hold:g} s: only catches whose hold stays within the joint "
+                    "limits and the tracking window count)")
         details = {"kind": "none", "search_status": "no_sign_change", **base_details}
         return _no_solution(method, t0, window, msg, evaluations, 0, details)
     s_c, res = found.root, found.result

@@ -129,7 +129,9 @@ class Solution:
         if self.scenario is None:
             raise InvalidInput("this Solution carries no scenario (plan() attaches the one it planned; a pickled "
                                "copy drops it): use intercept.models.trajectory.catch_trajectory(scenario, ...)")
-        return catch_trajectory(self.scenario, self.q, min(self.robot_arrival, self.catch_time), self.catch_time, dt, s=self.s)
+        own = self.details.get("trajectory") if self.details.get("formulation") == "trajectory" else None
+        return catch_trajectory(self.scenario, self.q, min(self.robot_arrival, self.catch_time), self.catch_time, dt,
+                                s=self.s, own=own)
 
     def to_dict(self) -> dict:
         """JSON-ready dict (numpy arrays become lists, non-finite floats become null)."""

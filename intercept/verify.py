@@ -179,7 +179,8 @@ def _hash(d: dict) -> str:
 
 def _dense(sc, points: int) -> dict:
     """The earliest admissible point of a dense scan of t_r (every allowed curve) over the window
-    (with a grasp_hold, the first whose hold is checked clear at its samples)."""
+    (with a grasp_hold, the first where some curve is admissible and its hold is checked clear at
+    its samples)."""
     from .planner import search_window
 
     window, _ = search_window(sc)
@@ -190,12 +191,17 @@ def _dense(sc, points: int) -> dict:
     c1, c2 = sc.object_line
     ok = np.nonzero(tr <= c1 * xs + c2)[0]
     hold = float(getattr(sc, "grasp_hold", 0.0))
-    if hold > 0.0 and ok.size:  # the first admissible point whose hold clears every limit
+    if hold > 0.0 and ok.size:  # the first point where some curve is admissible and its hold clears every limit
         from .models.hold import hold_violation
 
+        am = sc.arrival_model
+        table, _ = am.table()
+        keys = sorted(set(table.durations) | {p.key for p in table.pieces})
         for k, i in enumerate(ok.tolist()):
-            arr = sc.robot_arrival(float(xs[i]))
-            if arr.reachable and not hold_violation(sc.robot, sc.conveyor, arr.q, float(xs[i]), hold):
+            x = float(xs[i])
+            recs = sorted((r for r in (am.arrival_on(x, key) for key in keys) if r.reachable and r.time <= c1 * x + c2),
+                          key=lambda r: r.time)
+            if any(not hold_violation(sc.robot, sc.conveyor, r.q, x, hold) for r in recs):
                 ok = ok[k:]
                 break
         else:

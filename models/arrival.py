@@ -28,7 +28,7 @@ import numpy as np
 from intercept.exceptions import InvalidInput
 
 from .analytic_ik import branch_name
-from .hold import CATCH_RULES, target_velocity
+from .hold import CATCH_RULES, target_state, target_velocity
 from .arrival_table import DIRECTIONS, ArrivalTable, Piece, TableMixin
 from .robot import Robot
 
@@ -325,14 +325,21 @@ class ArrivalModel(TableMixin):
     def matched_duration(self, target) -> float:
         """Minimum time [s] to the target *state* of the velocity-matched rule at joint target
         ``target``: ``q_f = target``, ``qd_f = J(q_f)^+ [v_belt; 0]``
-        (:func:`~intercept.models.hold.target_velocity`); ``inf`` where that velocity exceeds a
+        (:func:`~intercept.models.hold.target_velocity`; under a jerk-limited law also the
+        tracking acceleration, so the acceleration does not jump at the catch); ``inf`` where that velocity exceeds a
         joint's limit, the configuration is singular, or the time-optimal motion to that state
         takes a joint outside its position limits on the way."""
         q = np.asarray(target, dtype=float)
-        qd = target_velocity(self.robot, self.conveyor, q)
+        if self.timing.jerk_limited:  # arriving with the hold's acceleration too: no jump at the catch
+            st = target_state(self.robot, self.conveyor, q)
+            qd, qdd = (None, None) if st is None else st
+            if qd is None or np.any(np.abs(qdd) > self._a):
+                return math.inf
+        else:
+            qd, qdd = target_velocity(self.robot, self.conveyor, q), None
         if qd is None or np.any(np.abs(qd) > self._v):
             return math.inf
-        return self.timing.duration_to_state_within(self.q0, q, qd, self.v0, self._lo, self._hi)
+        return self.timing.duration_to_state_within(self.q0, q, qd, self.v0, self._lo, self._hi, a_to=qdd)
 
     def _duration_list(self, target: list) -> float:
         if self._matched:

@@ -670,6 +670,11 @@ class TableMixin:
         T_out = table.targets[piece.key][outside]
         spent = 0
         raw = table.raws.get(piece.key)
+        if getattr(self, "_matched", False):
+            # velocity-matched: t_r also ends where the belt's velocity needs more than a joint's
+            # limit or the fastest motion leaves the limits on the way (no slack for those), so
+            # the generic bisection on "reachable" below finds every kind of edge
+            raw = None
         if raw is not None and np.all(np.isfinite(raw[outside])) and np.all(np.isfinite(raw[inside])):
             q_in, q_out = raw[inside].tolist(), raw[outside].tolist()
             x, n = self._limit_root(piece.key, a, b, self._held(q_in, T_in.tolist()), xtol, q_in, q_out)
@@ -703,6 +708,8 @@ class TableMixin:
             if x is not None and self.arrival_on(x, piece.key).reachable:
                 return x, spent
         has_out = bool(np.all(np.isfinite(T_out)))
+        if has_out and getattr(self, "_matched", False) and float(np.max(np.abs(T_out - T_in))) < JUMP:
+            has_out = False  # the same configuration on both sides: only where t_r is finite counts
         while abs(b - a) > xtol:
             m = 0.5 * (a + b)
             if not (min(a, b) < m < max(a, b)):

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["CATCH_RULES", "HOLD_STEP", "MAX_HOLD", "target_velocity", "follow_belt", "hold_violation", "path_violations", "hold_intervals", "PATH_STEP"]
+__all__ = ["CATCH_RULES", "HOLD_STEP", "MAX_HOLD", "target_velocity", "target_state", "follow_belt", "hold_violation", "BeltPath", "hold_intervals", "PATH_STEP"]
 
 #: The catch rules: arrive at rest (the paper's), or moving with the belt.
 CATCH_RULES = ("at-rest", "velocity-matched")
@@ -30,6 +30,7 @@ HOLD_STEP = 0.004
 #: Longest hold [s] a scenario may ask for.
 MAX_HOLD = 60.0
 
+TWO_PI = 2.0 * math.pi
 _CORRECT_TOL = 1e-12  # pose error [m, rad] of the corrector
 _CORRECT_ITERS = 12
 
@@ -62,6 +63,17 @@ def target_velocity(robot: Any, conveyor: Any, q: Any) -> np.ndarray | None:
     None at a singular configuration."""
     q = np.asarray(q, dtype=float)
     return _solve(_jacobian(robot, q), belt_twist(conveyor))
+
+
+def target_state(robot: Any, conveyor: Any, q: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(qd, qdd)`` at ``q`` that move the tool with the belt: ``qd = J^+ [v; 0]`` and the
+    tracking acceleration ``qdd = -J^+ (dJ/dt qd)`` (the tool does not accelerate); None at a
+    singular configuration."""
+    q = np.asarray(q, dtype=float)
+    J = _jacobian(robot, q)
+    qd = _solve(J, belt_twist(conveyor))
+    qdd = None if qd is None else _tracking_acceleration(robot, q, qd, J)
+    return None if qdd is None else (qd, qdd)
 
 
 def _tracking_acceleration(robot: Any, q: np.ndarray, qd: np.ndarray, J: np.ndarray) -> np.ndarray | None:
@@ -157,76 +169,111 @@ def _sample_violation(robot: Any, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray
     return ""
 
 
-#: Spacing [m] of the belt samples of :func:`path_violations`.
+#: Spacing [m] of the belt samples of :class:`BeltPath`.
 PATH_STEP = 1e-3
 
 
-def _bad_at(robot: Any, conveyor: Any, q_good: np.ndarray, x_good: float, x: float) -> bool:
-    """Is the path sample at ``x`` [m] (walked in one step from the good sample ``x_good``) outside a limit?"""
+def _bad_at(robot: Any, conveyor: Any, q_good: np.ndarray, x_good: float, x: float, shift: np.ndarray) -> bool:
+    """Is the path sample at ``x`` [m] (walked in one step from the good sample ``x_good``,
+    positions taken ``+ shift``) outside a limit?"""
     try:
         *_, (q, qd, qdd) = _walk(robot, conveyor, q_good, x_good, [0.0, (x - x_good) / conveyor.speed])
     except _PathEnds:
         return True
-    return bool(_sample_violation(robot, q, qd, qdd, 1e-9))
+    return bool(_sample_violation(robot, q + shift, qd, qdd, 1e-9))
 
 
-def _refine(robot: Any, conveyor: Any, q_good: np.ndarray, x_good: float, x_bad: float, xtol: float = 1e-9) -> float:
+def _refine(robot: Any, conveyor: Any, q_good: np.ndarray, x_good: float, x_bad: float, shift: np.ndarray,
+            xtol: float = 1e-9) -> float:
     """Bisection between a good and a bad sample of the path: a point within ``xtol`` [m] of the
     boundary on the bad side (the first point known to break a limit)."""
     g, b = x_good, x_bad
     while abs(b - g) > xtol:
         m = 0.5 * (g + b)
-        if _bad_at(robot, conveyor, q_good, x_good, m):
+        if _bad_at(robot, conveyor, q_good, x_good, m, shift):
             b = m
         else:
             g = m
     return b
 
 
-def path_violations(robot: Any, conveyor: Any, q_a: Any, s_a: float, s_from: float, s_to: float,
-                    ds: float = PATH_STEP) -> tuple[float, float, list]:
+class BeltPath:
     """The tracking path through ``(s_a, q_a)`` (the tool on the grasp pose, moving with the
-    belt) walked back to ``s_from`` and on to ``s_to`` [m] at belt samples at most ``ds`` apart:
-    ``(lo, hi, bad)`` with ``[lo, hi]`` the stretch it can be followed on (its last samples
-    before a singularity or the edge of the reach) and ``bad`` the stretches ``(x0, x1)`` [m]
-    where a joint is outside its position limits or needs more than its velocity or
-    acceleration limit to move with the belt, their ends next to good samples located by
-    bisection to 1e-9 m (a violation narrower than ``ds`` between two good samples is not seen)."""
-    s_a = float(s_a)
-    ends = [s_a, s_a]
-    flagged: list = []  # (x, bad?, q) along the belt, both sides
-    for side, target in ((0, float(s_from)), (1, float(s_to))):
-        span = (target - s_a) / conveyor.speed  # seconds of belt travel (negative: back in time)
-        if (side == 0 and span >= 0) or (side == 1 and span <= 0):
-            continue
-        k = max(1, int(math.ceil(abs(target - s_a) / ds - 1e-9)))
-        tau = np.linspace(0.0, span, k + 1).tolist()
-        try:
-            for t, (q, qd, qdd) in zip(tau, _walk(robot, conveyor, q_a, s_a, tau)):
-                x = s_a + conveyor.speed * t
-                flagged.append((x, bool(_sample_violation(robot, q, qd, qdd, 1e-9)), q.copy()))
-                ends[side] = x
-        except _PathEnds:
-            pass
-    flagged.sort(key=lambda f: f[0])
-    bad: list = []
-    for i, (x, is_bad, _) in enumerate(flagged):
-        if not is_bad:
-            continue
-        prev = flagged[i - 1] if i > 0 else None
-        nxt = flagged[i + 1] if i + 1 < len(flagged) else None
-        x0 = x if prev is None or prev[1] else _refine(robot, conveyor, prev[2], prev[0], x)
-        x1 = x if nxt is None or nxt[1] else _refine(robot, conveyor, nxt[2], nxt[0], x)
-        if bad and prev is not None and prev[1]:
-            bad[-1] = (bad[-1][0], x1)  # the same bad stretch goes on
-        else:
-            bad.append((x0, x1))
-    return ends[0], ends[1], bad
+    belt), walked back to ``s_from`` and on to ``s_to`` [m] at belt samples at most ``ds``
+    apart: ``xs`` (sorted), the joint positions ``q`` of the continuous path from ``q_a``, the
+    velocities ``qd`` and accelerations ``qdd`` that move the tool with the belt there, and
+    ``lo``, ``hi``: the stretch it can be followed on (its last samples before a singularity or
+    the edge of the reach)."""
+
+    def __init__(self, robot: Any, conveyor: Any, q_a: Any, s_a: float, s_from: float, s_to: float,
+                 ds: float = PATH_STEP):
+        self.robot, self.conveyor = robot, conveyor
+        s_a = float(s_a)
+        ends = [s_a, s_a]
+        rows: list = []
+        for side, target in ((0, float(s_from)), (1, float(s_to))):
+            span = (target - s_a) / conveyor.speed  # seconds of belt travel (negative: back in time)
+            if (side == 0 and span >= 0) or (side == 1 and span <= 0):
+                continue
+            k = max(1, int(math.ceil(abs(target - s_a) / ds - 1e-9)))
+            tau = np.linspace(0.0, span, k + 1).tolist()
+            try:
+                for t, (q, qd, qdd) in zip(tau, _walk(robot, conveyor, q_a, s_a, tau)):
+                    x = s_a + conveyor.speed * t
+                    if side == 1 and t == 0.0 and rows:
+                        continue  # s_a itself, walked on both sides
+                    rows.append((x, q.copy(), qd, qdd))
+                    ends[side] = x
+            except _PathEnds:
+                pass
+        rows.sort(key=lambda r: r[0])
+        self.xs = np.array([r[0] for r in rows])
+        self.q = np.array([r[1] for r in rows]).reshape(len(rows), -1)
+        self.qd = np.array([r[2] for r in rows]).reshape(len(rows), -1)
+        self.qdd = np.array([r[3] for r in rows]).reshape(len(rows), -1)
+        self.lo, self.hi = ends
+        self._bad: dict = {}
+
+    def shift_of(self, x: float, q: Any) -> np.ndarray:
+        """The 2*pi multiples (per revolute joint; 0 for prismatic ones) between the path and
+        the configuration ``q`` at ``x`` [m] (the representative a catch there uses)."""
+        i = int(np.clip(np.searchsorted(self.xs, x), 0, len(self.xs) - 1))
+        d = np.asarray(q, dtype=float) - self.q[i]
+        rev = np.asarray(self.robot.revolute, dtype=bool)
+        return np.where(rev, TWO_PI * np.round(d / TWO_PI), 0.0)
+
+    def bad(self, shift: Any) -> list:
+        """The stretches ``(x0, x1)`` [m] where the path, its positions ``+ shift``, breaks a
+        joint's position, velocity or acceleration limit (ends next to good samples located by
+        bisection to 1e-9 m; a violation narrower than the sample spacing between two good
+        samples is not seen)."""
+        shift = np.asarray(shift, dtype=float)
+        key = tuple(np.round(shift / TWO_PI).astype(int).tolist())
+        hit = self._bad.get(key)
+        if hit is not None:
+            return hit
+        robot, conv = self.robot, self.conveyor
+        flags = [bool(_sample_violation(robot, q + shift, qd, qdd, 1e-9)) for q, qd, qdd in zip(self.q, self.qd, self.qdd)]
+        out: list = []
+        n = len(flags)
+        for i, is_bad in enumerate(flags):
+            if not is_bad:
+                continue
+            x = float(self.xs[i])
+            prev_bad = i > 0 and flags[i - 1]
+            x0 = x if i == 0 or prev_bad else _refine(robot, conv, self.q[i - 1], float(self.xs[i - 1]), x, shift)
+            x1 = x if i == n - 1 or flags[i + 1] else _refine(robot, conv, self.q[i + 1], float(self.xs[i + 1]), x, shift)
+            if out and prev_bad:
+                out[-1] = (out[-1][0], x1)  # the same bad stretch goes on
+            else:
+                out.append((x0, x1))
+        self._bad[key] = out
+        return out
 
 
 def hold_intervals(lo: float, hi: float, bad: list, travel: float) -> list[tuple[float, float]]:
     """Catch points ``s`` [m] whose hold ``[s, s + travel]`` stays on the followable stretch
-    ``[lo, hi]`` of a path and clear of its ``bad`` stretches (:func:`path_violations`): the list
+    ``[lo, hi]`` of a path and clear of its ``bad`` stretches (:meth:`BeltPath.bad`): the list
     of intervals, in order (open at a bad stretch's end, to its 1e-9 m)."""
     cuts = [(lo, lo)] + sorted(bad) + [(hi, hi)]
     out = []
@@ -251,7 +298,7 @@ def hold_violation(robot: Any, conveyor: Any, q_f: Any, s: float, hold: float, t
     """Why the tool cannot follow the belt from the catch at ``s`` [m] with ``q_f`` for ``hold``
     seconds ("" if it can): the tracking window's end, the path (:func:`follow_belt`), then at
     every sample (:data:`HOLD_STEP` apart) the joint limits, ``|qd| <= v_max`` and
-    ``|qdd| <= a_max`` (to a relative ``tol``, looser than the 1e-9 of :func:`path_violations`,
+    ``|qdd| <= a_max`` (to a relative ``tol``, looser than the 1e-9 of :class:`BeltPath`,
     so a catch at the end of a stretch it found is not refused for rounding)."""
     if hold <= 0.0:
         return ""

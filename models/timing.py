@@ -424,21 +424,22 @@ class TimingLaw(ABC):
         """The Ruckig law that moves this law's arm to a target *state* (position and velocity)."""
         return self  # type: ignore[return-value]
 
-    def duration_to_state(self, q_from: Any, q_to: Any, v_to: Any, v_from: Any = None) -> float:
+    def duration_to_state(self, q_from: Any, q_to: Any, v_to: Any, v_from: Any = None, a_to: Any = None) -> float:
         """Synchronised minimum time in [s] from ``(q_from, v_from)`` to the target *state*
         ``(q_to, v_to)``: all joints arrive together, each with its target velocity ``v_to``
         [rad/s] (zero acceleration). Ruckig's time-optimal synchronised duration; for the
         trapezoid law Ruckig with unlimited jerk (acceleration-limited profiles, which with
-        ``v_to = 0`` are the trapezoids themselves).
+        ``v_to = 0`` are the trapezoids themselves). ``a_to``: a target acceleration [rad/s^2]
+        for a jerk-limited law (ignored without jerk limits, where accelerations may jump).
 
         Raises:
             InvalidInput: bad shapes or non-finite entries, or ``|v_to|`` above ``v_max``.
             InterceptError: Ruckig could not calculate the trajectory (its Result is named).
         """
-        return self._state_law()._state(q_from, q_to, v_from, v_to, None, lambda t: float(t.duration))
+        return self._state_law()._state(q_from, q_to, v_from, v_to, None, lambda t: float(t.duration), a_to=a_to)
 
     def duration_to_state_within(self, q_from: Any, q_to: Any, v_to: Any, v_from: Any, lower: Any,
-                                 upper: Any) -> float:
+                                 upper: Any, a_to: Any = None) -> float:
         """:meth:`duration_to_state`, or ``inf`` if that time-optimal motion takes a joint outside
         ``[lower, upper]`` on the way (moving to a target *with* a velocity, a joint may
         overshoot or back up; Ruckig's open-source version does not take position limits;
@@ -451,10 +452,10 @@ class TimingLaw(ABC):
                 return math.inf
             return float(t.duration)
 
-        return self._state_law()._state(q_from, q_to, v_from, v_to, None, read)
+        return self._state_law()._state(q_from, q_to, v_from, v_to, None, read, a_to=a_to)
 
     def trajectory_to_state(self, q_from: Any, q_to: Any, v_to: Any, v_from: Any = None,
-                            duration: float | None = None) -> Any:
+                            duration: float | None = None, a_to: Any = None) -> Any:
         """The synchronised trajectory to ``(q_to, v_to)`` as a fresh ``ruckig.Trajectory``,
         time-optimal, or lasting at least ``duration`` [s] (Ruckig's ``minimum_duration``: the
         motion is slowed down to end then; check ``trajectory.duration``, a longer one means
@@ -469,7 +470,7 @@ class TimingLaw(ABC):
             if not (math.isfinite(duration) and duration >= 0.0):
                 raise InvalidInput(f"duration = {duration!r} s must be a finite number >= 0")
         law = self._state_law()
-        return law._state(q_from, q_to, v_from, v_to, duration, None, law._ruckig.Trajectory(law.n_joints))
+        return law._state(q_from, q_to, v_from, v_to, duration, None, law._ruckig.Trajectory(law.n_joints), a_to=a_to)
 
     def __repr__(self) -> str:
         return (
@@ -615,7 +616,7 @@ class RuckigTiming(TimingLaw):
             return out if read is None else read(out)
 
     def _state(self, q_from: Any, q_to: Any, v_from: Any, v_to: Any, duration: float | None, read=None,
-               trajectory: Any = None) -> Any:
+               trajectory: Any = None, a_to: Any = None) -> Any:
         """:meth:`_calculate` to the target velocity ``v_to``, at least ``duration`` long."""
         q0 = self._check_q("q_from", q_from)
         q1 = self._check_q("q_to", q_to)
@@ -629,12 +630,19 @@ class RuckigTiming(TimingLaw):
         with self._lock:
             inp = self._inp
             inp.target_velocity = v1.tolist()
+            if a_to is not None and self.jerk_limited:
+                a1 = self._check_q("a_to", a_to)
+                if np.any(np.abs(a1) > self.a_max * (1.0 + 1e-12)):
+                    j = int(np.argmax(np.abs(a1) > self.a_max * (1.0 + 1e-12)))
+                    raise InvalidInput(f"a_to[{j}] = {float(a1[j])!r} rad/s^2 exceeds the acceleration limit {float(self.a_max[j])!r}")
+                inp.target_acceleration = a1.tolist()
             inp.minimum_duration = duration
             try:
                 out = self._calculate_locked(q0, q1, v0, trajectory)
                 return out if read is None else read(out)
             finally:
                 inp.target_velocity = self._zeros
+                inp.target_acceleration = self._zeros
                 inp.minimum_duration = None
 
     def _calculate_locked(self, q0: np.ndarray, q1: np.ndarray, v0: list, trajectory: Any) -> Any:

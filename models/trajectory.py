@@ -137,25 +137,55 @@ def matched_approach(scenario: Any, q_f: Any, qd_f: Any, T: float):
         ``(trajectory, delay [s], why)``: a ``ruckig.Trajectory`` and the wait before it, or
         ``(None, 0, reason)`` when neither fits.
     """
+    from intercept.exceptions import InterceptError
+
+    from .hold import target_state
+
     robot = scenario.robot
     law = scenario.arrival_model.timing
-    traj = law.trajectory_to_state(scenario.q0, q_f, qd_f, scenario.v0, duration=T)
-    if abs(traj.duration - T) > 1e-9:
-        return None, 0.0, (f"the approach cannot be stretched to end exactly at the catch ({T:.9g} s after t_now; "
-                           f"Ruckig's nearest is {traj.duration:.9g} s)")
-    out = _leaves_limits(robot, traj)
+    a_to = None
+    if law.jerk_limited:  # end with the hold's tracking acceleration (no jump in acceleration)
+        st = target_state(robot, scenario.conveyor, q_f)
+        a_to = None if st is None else np.clip(st[1], -robot.a_max, robot.a_max)
+    try:
+        traj = law.trajectory_to_state(scenario.q0, q_f, qd_f, scenario.v0, duration=T, a_to=a_to)
+    except InterceptError as exc:  # e.g. a stretch of hours: Ruckig gives up
+        traj, out = None, f"Ruckig cannot stretch it ({exc})"
+    else:
+        if abs(traj.duration - T) > 1e-9:
+            out = f"it cannot be stretched to end exactly then (Ruckig's nearest: {traj.duration:.9g} s)"
+        else:
+            out = _leaves_limits(robot, traj)
+            out = f"stretched to the catch time it takes {out}" if out else ""
     if not out:
         return traj, 0.0, ""
     if scenario.v0 is not None and np.any(scenario.v0 != 0):
-        return None, 0.0, f"the approach stretched to the catch time takes {out}, and the robot starts moving"
-    fastest = law.trajectory_to_state(scenario.q0, q_f, qd_f, None)
+        return None, 0.0, f"the approach to the catch {T:.9g} s after t_now: {out}, and the robot starts moving"
+    fastest = law.trajectory_to_state(scenario.q0, q_f, qd_f, None, a_to=a_to)
     late = _leaves_limits(robot, fastest)
     if late or fastest.duration > T + 1e-9:
-        return None, 0.0, f"the approach stretched to the catch time takes {out}, and so does the fastest one"
+        return None, 0.0, (f"the approach to the catch {T:.9g} s after t_now: {out}, and the fastest one "
+                           + (f"takes {late}" if late else f"needs {fastest.duration:.9g} s"))
     return fastest, max(0.0, T - fastest.duration), ""
 
 
-def _matched_trajectory(scenario: Any, q_target: Any, arrival: float, catch: float, dt: float, s: float | None) -> JointTrajectory:
+class _OwnMotion:
+    """The trajectory NLP's motion (piecewise-constant accelerations) with Ruckig's ``at_time``."""
+
+    def __init__(self, own: dict, t0: float):
+        self.t = np.asarray(own["t"], dtype=float) - t0
+        self.q, self.qd, self.a = (np.asarray(own[k], dtype=float) for k in ("q", "qdot", "qddot"))
+        self.duration = float(self.t[-1])
+
+    def at_time(self, tau: float):
+        k = int(np.clip(np.searchsorted(self.t, tau, side="right") - 1, 0, len(self.a) - 1))
+        h = tau - self.t[k]
+        a = self.a[k]
+        return self.q[k] + self.qd[k] * h + 0.5 * a * h * h, self.qd[k] + a * h, a
+
+
+def _matched_trajectory(scenario: Any, q_target: Any, arrival: float, catch: float, dt: float, s: float | None,
+                        own: dict | None = None) -> JointTrajectory:
     from .hold import follow_belt, target_velocity
 
     robot, conv = scenario.robot, scenario.conveyor
@@ -178,6 +208,8 @@ def _matched_trajectory(scenario: Any, q_target: Any, arrival: float, catch: flo
     qd_f = np.clip(qd_f, -robot.v_max, robot.v_max)
     T = catch - t0
     traj, delay, why = matched_approach(scenario, qf, qd_f, T)
+    if traj is None and own is not None and abs(float(np.asarray(own["t"])[-1]) - catch) < 1e-9:
+        traj, delay = _OwnMotion(own, t0), 0.0  # checked between its samples by the NLP's judge
     if traj is None:
         raise InvalidInput(why)
     hold = float(scenario.grasp_hold)
@@ -215,7 +247,7 @@ def _freeze(a: np.ndarray) -> np.ndarray:
 
 
 def catch_trajectory(scenario: Any, q_target: Any, arrival: float, catch: float, dt: float = 0.004,
-                     s: float | None = None) -> JointTrajectory:
+                     s: float | None = None, own: dict | None = None) -> JointTrajectory:
     """The sampled motion of a catch: from the scenario's start state at ``t_now`` to
     ``q_target`` by ``arrival`` [s] under its timing law, then at rest until ``catch`` [s].
 
@@ -226,7 +258,9 @@ def catch_trajectory(scenario: Any, q_target: Any, arrival: float, catch: float,
     ``"start-wait"`` before it; :func:`matched_approach`); then,
     for ``grasp_hold`` seconds, the tool follows the object on the belt (phase ``"hold"``,
     :func:`~intercept.models.hold.follow_belt`). ``s`` [m] is the catch point (default: the belt
-    coordinate of the tool at ``q_target``).
+    coordinate of the tool at ``q_target``). ``own``: the trajectory NLP's own motion (``t``,
+    ``q``, ``qdot``, ``qddot`` at its nodes, piecewise-constant accelerations), used as the
+    velocity-matched approach where Ruckig's does not fit.
 
     Raises:
         InvalidInput: ``dt`` not a positive finite number, more than :data:`MAX_SAMPLES` samples,
@@ -234,7 +268,7 @@ def catch_trajectory(scenario: Any, q_target: Any, arrival: float, catch: float,
             or a velocity-matched approach or hold that cannot be executed (the message says why).
     """
     if getattr(scenario, "catch", "at-rest") == "velocity-matched":
-        return _matched_trajectory(scenario, q_target, float(arrival), float(catch), _check_dt(dt), s)
+        return _matched_trajectory(scenario, q_target, float(arrival), float(catch), _check_dt(dt), s, own)
     dt = _check_dt(dt)
     t0 = float(scenario.t_now)
     arrival, catch = float(arrival), float(catch)

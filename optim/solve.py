@@ -148,8 +148,23 @@ def _cold_starts(scenario: Any, problem: RendezvousProblem) -> tuple[list[dict],
     return starts, evaluations
 
 
+def _motion_range(traj: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Each joint's lowest and highest position along the trajectory NLP's own motion
+    (piecewise-constant accelerations: per interval a parabola, its ends and its vertex)."""
+    t, q, qd, a = (np.asarray(traj[k], dtype=float) for k in ("t", "q", "qdot", "qddot"))
+    lo, hi = q.min(axis=0), q.max(axis=0)
+    h = np.diff(t)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau = np.where(a != 0.0, -qd[:-1] / a, -1.0)
+    inside = (tau > 0.0) & (tau < h)
+    vertex = q[:-1] + qd[:-1] * tau + 0.5 * a * tau * tau
+    lo = np.minimum(lo, np.where(inside, vertex, np.inf).min(axis=0))
+    hi = np.maximum(hi, np.where(inside, vertex, -np.inf).max(axis=0))
+    return lo, hi
+
+
 def judge(scenario: Any, problem: RendezvousProblem, T: float, q_f: np.ndarray, *, moving_end: bool = False,
-          own_motion: bool = False) -> dict:
+          own_motion: bool = False, trajectory: dict | None = None) -> dict:
     """An NLP answer ``(T, q_f)`` judged by its own joint target.
 
     Returns:
@@ -199,6 +214,17 @@ def judge(scenario: Any, problem: RendezvousProblem, T: float, q_f: np.ndarray, 
             out["why"] = f"q_f is on branch {branch_name(label)}, not the start configuration's (branch rule 'start')"
             out["branch_excluded"] = True
             return out
+    if moving_end and trajectory is not None:
+        # arriving moving, this motion may be the approach itself (where Ruckig's fastest one
+        # leaves the limits): it must keep them between its samples too
+        m_lo, m_hi = _motion_range(trajectory)
+        bad = np.nonzero((m_lo < lo - LIMIT_TOL) | (m_hi > hi + LIMIT_TOL))[0]
+        if bad.size:
+            j = int(bad[0])
+            out["why"] = (f"its own motion takes joint {robot.joint_names[j]!r} to [{m_lo[j]:.9g}, {m_hi[j]:.9g}] between "
+                          f"its samples, outside the limits [{lo[j]:.6g}, {hi[j]:.6g}]")
+            out["motion_excess"] = (np.maximum(lo - m_lo, 0.0), np.maximum(m_hi - hi, 0.0))
+            return out
     hold = float(getattr(scenario, "grasp_hold", 0.0))
     if hold > 0.0:
         from intercept.models.hold import hold_violation
@@ -231,6 +257,18 @@ def _solve_start(scenario, problem, built, backend, start, moving_end) -> dict:
     the flags constrained to the start's branch."""
     run = _solve_once(scenario, problem, built, backend, start, moving_end, None)
     verdict = run["verdict"]
+    tightened = problem
+    for _ in range(4):  # a motion over a limit between its samples: the node bounds pulled in by a little more
+        excess = None if verdict is None else verdict.get("motion_excess")
+        if excess is None:
+            break
+        tightened = dataclasses.replace(tightened, q_lower=tightened.q_lower + 1.2 * excess[0] + 1e-7 * (excess[0] > 0),
+                                        q_upper=tightened.q_upper - 1.2 * excess[1] - 1e-7 * (excess[1] > 0))
+        again = _solve_once(scenario, tightened, built, backend, start, moving_end, None, judge_problem=problem)
+        again["iterations"] += run["iterations"]
+        again["solve_time_s"] += run["solve_time_s"]
+        again["note"] = (again["note"] + "; " if again["note"] else "") + "re-solved with the joint bounds pulled in off a limit its motion crossed between samples"
+        run, verdict = again, again["verdict"]
     if verdict is not None and verdict.get("branch_excluded") and start["label"] is not None and built.nlp.flag_rows is not None:
         again = _solve_once(scenario, problem, built, backend, start, moving_end, start["label"])
         again["iterations"] += run["iterations"]
@@ -259,7 +297,8 @@ def _hold_problem(scenario, problem: RendezvousProblem, start: dict) -> Rendezvo
     return dataclasses.replace(problem, s_lo=max(problem.s_lo, u + margin), s_hi=min(problem.s_hi, w - margin))
 
 
-def _solve_once(scenario, problem, built, backend, start, moving_end, label) -> dict:
+def _solve_once(scenario, problem, built, backend, start, moving_end, label, judge_problem=None) -> dict:
+    judge_problem = problem if judge_problem is None else judge_problem
     held = _hold_problem(scenario, problem, start)
     if held is None:
         return {
@@ -281,8 +320,8 @@ def _solve_once(scenario, problem, built, backend, start, moving_end, label) -> 
             status = NLPStatus.FAILED
             note = f"the solver reported {out.return_status} but constraints are violated by {violation:.3g} at its answer"
         else:
-            verdict = judge(scenario, problem, decoded["T"], decoded["q_f"], moving_end=moving_end,
-                            own_motion=nlp.formulation == "trajectory")
+            verdict = judge(scenario, judge_problem, decoded["T"], decoded["q_f"], moving_end=moving_end,
+                            own_motion=nlp.formulation == "trajectory", trajectory=decoded["trajectory"])
             if not verdict["ok"]:
                 status = NLPStatus.FAILED
                 note = f"the solver reported {out.return_status} but its answer is not a catch: {verdict['why']}"
@@ -372,10 +411,14 @@ def solve_rendezvous(
             success=False, status=NLPStatus.INFEASIBLE, return_status="window_empty", iterations=0,
             catch_time=None, s=None, q_f=None, swivel=scenario.swivel, objective=None, solve_time_s=0.0,
             warm_start="cold", constraint_violation=math.inf, trajectory=None,
-            message=(f"the object (at s = {scenario.object_position(scenario.t_now):.4g} m at t_now) has already "
-                     f"left the tracking window [{scenario.conveyor.s_min:.4g}, {scenario.conveyor.s_max:.4g}] m"
-                     + (f", less the grasp_hold's {scenario.grasp_hold:g} s of belt travel ({problem.s_hi:.4g} m)"
-                        if getattr(scenario, "grasp_hold", 0.0) > 0 else "")),
+            message=((f"the object (at s = {scenario.object_position(scenario.t_now):.4g} m at t_now) has already "
+                      f"left the tracking window [{scenario.conveyor.s_min:.4g}, {scenario.conveyor.s_max:.4g}] m")
+                     if scenario.object_position(scenario.t_now) >= scenario.conveyor.s_max
+                     or not getattr(scenario, "grasp_hold", 0.0) else
+                     (f"no catch leaves room for the grasp_hold of {scenario.grasp_hold:g} s: the hold's belt travel "
+                      f"({scenario.conveyor.speed * scenario.grasp_hold:.4g} m) does not fit between the object "
+                      f"(s = {scenario.object_position(scenario.t_now):.4g} m at t_now) and the window's end "
+                      f"{scenario.conveyor.s_max:.4g} m")),
             **common,
         )
 

@@ -122,12 +122,17 @@ def _dense_first(sc: Scenario, sol, hold: float, n: int = 2001):
     xs = np.linspace(lo, hi, n)
     c1, c2 = sc.object_line
     ok = xs[sc.robot_arrival_times(xs) <= c1 * xs + c2]
+    am = sc.arrival_model
+    table, _ = am.table()
+    keys = sorted(set(table.durations) | {p.key for p in table.pieces})
     for x in ok:
         if hold == 0.0:
             return float(x), xs[1] - xs[0]
-        arr = sc.robot_arrival(float(x))
-        if arr.reachable and not hold_violation(sc.robot, sc.conveyor, arr.q, float(x), hold):
-            return float(x), xs[1] - xs[0]
+        x = float(x)
+        for key in keys:  # every curve: a slower one may be the only one whose hold clears
+            arr = am.arrival_on(x, key)
+            if arr.reachable and arr.time <= c1 * x + c2 and not hold_violation(sc.robot, sc.conveyor, arr.q, x, hold):
+                return x, xs[1] - xs[0]
     return None, xs[1] - xs[0]
 
 
@@ -266,3 +271,71 @@ def test_cli_catch_and_hold(tmp_path):
                           "--hold", "0.3"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and bad.stdout == ""
     assert bad.stderr.count("\n") == 1 and "grasp_hold = 0.3" in bad.stderr
+
+
+# ------------------------------------------------------------------ review regressions
+def test_hold_on_island_pieces_plans():
+    # seed 21 #2: pieces wholly between two table nodes (islands), two in one cell
+    sc = _matched(random_scenarios(21, 3)[2], 0.3)
+    sol = plan(sc)
+    first, step = _dense_first(sc, sol, 0.3)
+    assert sol.found == (first is not None)
+    plan(sc, method="casadi", solver="fatrop")  # the NLP's hold windows come from the same pieces
+
+
+def test_hold_follows_the_representative_a_catch_uses():
+    # seed 24 #2: a wrist's table target switches by 2*pi inside a piece; the catch at s = 0.3395
+    # (t_r <= t_o, hold clear) was lost to a path walked from the other representative
+    sc = _matched(random_scenarios(24, 3)[2], 0.5)
+    sol = plan(sc)
+    first, step = _dense_first(sc, sol, 0.5)
+    assert first is not None and sol.found
+    assert first - step - 1e-9 <= sol.s <= first + 1e-9
+
+
+def test_velocity_matched_edges_are_exact():
+    # seed 21 #22: t_r ends where the fastest motion leaves a joint limit (no slack for it)
+    sc = _matched(random_scenarios(21, 23)[22])
+    am = sc.arrival_model
+    table, _ = am.table()
+    for pc in table.pieces:
+        for side, out in (("left", pc.left_out), ("right", pc.right_out)):
+            if pc.island or out is None:
+                continue
+            e = am.located_edge(pc, side, table)[0]
+            step = 2e-9 if side == "left" else -2e-9
+            assert am.arrival_on(e, pc.key).reachable
+            beyond = am.arrival_on(e - step * 1e3, pc.key)  # 2 um outside
+            inside_far = am.arrival_on(e + step * 1e4, pc.key)  # 20 um inside
+            assert inside_far.reachable
+            assert not beyond.reachable or np.max(np.abs(beyond.q - inside_far.q)) > 0.1
+
+
+def test_very_late_catch_plans_and_waits_at_the_start():
+    from intercept.models.conveyor import ConveyedObject
+
+    sc = Scenario.preset("front-center").replace(obj=ConveyedObject(-8000.0, 0.0), catch=VM)
+    sol = plan(sc)
+    assert sol.found and sol.catch_time == pytest.approx(sc.object_arrival_time(sol.s), abs=1e-9)
+    assert sol.details["start_delay"] > 9000.0
+
+
+def test_ruckig_law_arrives_with_the_tracking_acceleration():
+    sc = Scenario.preset("front-center").replace(catch=VM, grasp_hold=0.3, timing="ruckig")
+    sol = plan(sc)
+    tr = sol.trajectory(0.0005)
+    k = int(np.argmin(np.abs(tr.t - sol.catch_time)))
+    jerk = np.abs(tr.qdd[k + 1] - tr.qdd[k - 1]) / (tr.t[k + 1] - tr.t[k - 1])
+    assert np.all(jerk <= 1.05 * sc.robot.j_max), jerk / sc.robot.j_max
+
+
+def test_nlp_motion_keeps_the_limits_between_its_samples():
+    # seed 31 #13: the NLP's motion crossed a joint limit by 3 mrad between two nodes
+    sc = _matched(random_scenarios(31, 14)[13])
+    a = plan(sc)
+    for solver in ("ipopt", "fatrop"):
+        b = plan(sc, method="casadi", solver=solver)
+        assert b.found and abs(b.catch_time - a.catch_time) <= 0.01 * a.catch_time
+        tr = b.trajectory(0.001)
+        r = sc.robot
+        assert np.all(tr.q >= r.q_lower - 1e-9) and np.all(tr.q <= r.q_upper + 1e-9)
