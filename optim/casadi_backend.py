@@ -22,14 +22,16 @@ _SHOW_BYTES = 2000  # captured solver output shown on stderr (CasADi dumps whole
 
 
 class _Capture:
-    """File descriptor 1 pointed at a temporary file while any solve runs, reference-counted
-    across threads (meanwhile the whole process's fd 1 is captured). No Python-level
-    redirection reaches what the solvers' C and C++ code prints (std::cout, printf)."""
+    """File descriptors 1 and 2 pointed at a temporary file while any solve runs,
+    reference-counted across threads (meanwhile the whole process's fds 1 and 2 are captured).
+    No Python-level redirection reaches what the solvers' C and C++ code prints (std::cout,
+    printf, and CasADi's own dumps of a failing QP's inputs on stderr, tens of kB)."""
 
     def __init__(self):
         self.lock = threading.Lock()
         self.users = 0
         self.saved: int | None = None
+        self.saved_err: int | None = None
         self.file = None  # kept and reused: creating one costs ~30 us
         self.libc = None
 
@@ -49,6 +51,7 @@ class _Capture:
             if self.users == 0:
                 try:
                     sys.stdout.flush()
+                    sys.stderr.flush()
                     self.flush_c()
                     if self.file is None:
                         self.file = tempfile.TemporaryFile()
@@ -60,6 +63,15 @@ class _Capture:
                         os.close(saved)
                         raise
                     self.saved = saved
+                    try:
+                        err = os.dup(2)
+                        try:
+                            os.dup2(self.file.fileno(), 2)
+                            self.saved_err = err
+                        except OSError:
+                            os.close(err)
+                    except OSError:
+                        self.saved_err = None
                 except (OSError, ValueError, AttributeError):  # no real fds (embedded interpreters)
                     self.saved = None
             self.users += 1
@@ -95,6 +107,12 @@ class _Capture:
                 finally:
                     os.close(self.saved)
                     self.saved = None
+                if self.saved_err is not None:
+                    try:
+                        os.dup2(self.saved_err, 2)
+                    finally:
+                        os.close(self.saved_err)
+                        self.saved_err = None
                 if text:
                     shown = text if len(text) <= _SHOW_BYTES else (
                         text[:_SHOW_BYTES] + f"\n... ({len(text) - _SHOW_BYTES} more bytes of solver output)\n".encode())
