@@ -251,9 +251,12 @@ def synchronised_trapezoid(q_from: Any, q_to: Any, duration: float, v_max: Any, 
         v = 0.5 * (a * T - np.sqrt(np.maximum(disc, 0.0)))
         # less time than the joint's own trapezoid needs (no real cruise velocity, or one above
         # v_max): the triangle with the acceleration it takes, above the limit
-        short = (disc < 0.0) | (v > vm)
+        # (a joint whose own time is the duration itself lands on v_max up to rounding: that is
+        # no shortage, its cruise velocity is v_max)
+        slack = 1e-9 * np.maximum(1.0, (a * T) ** 2)
+        short = (disc < -slack) | (v > vm * (1.0 + 1e-9))
         a = np.where(short, 4.0 * d / T**2, a)
-        v = np.where(short, 0.5 * a * T, v)
+        v = np.where(short, 0.5 * a * T, np.minimum(v, vm))
     else:
         v = np.zeros_like(d)
     with np.errstate(divide="ignore", invalid="ignore"):

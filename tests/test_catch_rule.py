@@ -339,3 +339,27 @@ def test_nlp_motion_keeps_the_limits_between_its_samples():
         tr = b.trajectory(0.001)
         r = sc.robot
         assert np.all(tr.q >= r.q_lower - 1e-9) and np.all(tr.q <= r.q_upper + 1e-9)
+
+
+@pytest.mark.parametrize("timing", ["trapezoid", "ruckig"])
+def test_at_rest_trajectory_on_random_scenarios(timing):
+    checked = 0
+    for k, d in enumerate(random_scenarios(7, 16)):
+        sc = Scenario.from_dict(dict(d, timing=timing))
+        sol = plan(sc)
+        if not sol.found:
+            continue
+        tr = sol.trajectory(0.004)
+        r = sc.robot
+        assert tr.t[0] == sc.t_now and tr.t[-1] == sol.catch_time
+        np.testing.assert_allclose(tr.q[0], sc.q0, atol=1e-12)
+        np.testing.assert_allclose(tr.qd[0], 0.0 if sc.v0 is None else sc.v0, atol=1e-9)
+        assert np.all(tr.q >= r.q_lower - 1e-9) and np.all(tr.q <= r.q_upper + 1e-9), k
+        assert np.all(np.abs(tr.qd) <= r.v_max * (1 + 1e-6)) and np.all(np.abs(tr.qdd) <= r.a_max * (1 + 1e-6)), k
+        at = int(np.nonzero(np.isclose(tr.t, sol.robot_arrival, rtol=0, atol=1e-12))[0][0])
+        np.testing.assert_allclose(tr.q[at:], np.tile(sol.q, (len(tr) - at, 1)), atol=1e-9)  # there, then waiting
+        np.testing.assert_allclose(tr.qd[at:], 0.0, atol=1e-9)
+        pin_tool = r.fk(tr.q[-1]).translation
+        np.testing.assert_allclose(pin_tool, sc.conveyor.grasp_position(sol.s), atol=1e-9)
+        checked += 1
+    assert checked >= 4
