@@ -111,6 +111,18 @@ def _no_solution(method, t0, window, message, evaluations=0, iterations=0, detai
     )
 
 
+def _tabulated(table, pc, a: int, b: int, t_now: float) -> tuple[list, list, dict]:
+    """Nodes ``a:b`` of piece ``pc`` as search data: belt coordinates, t_r values at ``t_now``
+    and the search's memo for the durations there (kept in the table, shared by every object
+    and start time: one entry per piece and first node in the window, so bounded)."""
+    ck = ("tabulated", pc.key, pc.first, pc.last, a, b)
+    hit = table.located.get(ck)
+    if hit is None:
+        hit = table.located[ck] = (table.s_list[a:b], table.duration_lists[pc.key][a:b], {})
+    xs, d, memo = hit
+    return xs, [t_now + v for v in d], memo
+
+
 def _intersect(a: list, b: list) -> list:
     """The intersection of two sorted lists of closed intervals."""
     out, i, j = [], 0, 0
@@ -194,9 +206,9 @@ def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, d
             probe = pc.probe if u < pc.probe < w else None
             out.append(SearchPiece(t_r, [], [], u, u, None, w, w, None, probe=probe, tag=pc, dt_r=dt_r))
             continue
-        d = table.duration_lists[pc.key]
         i, j = bisect.bisect_right(sn, u, pc.first, pc.last + 1), bisect.bisect_left(sn, w, pc.first, pc.last + 1)
-        out.append(SearchPiece(t_r, sn[i:j], [t_now + v for v in d[i:j]], u, u, None, w, w, None, tag=pc, dt_r=dt_r))
+        xs, values, memo = _tabulated(table, pc, i, j, t_now)
+        out.append(SearchPiece(t_r, xs, values, u, u, None, w, w, None, tag=pc, dt_r=dt_r, memo=memo, memo_shift=t_now))
     return out
 
 
@@ -252,17 +264,17 @@ def _search_pieces(scenario: Scenario, window: tuple[float, float]):
         if right_out <= lo or left_out >= hi:
             continue
         a, b = max(pc.first, i_lo), min(pc.last + 1, i_hi)
-        d = table.duration_lists[pc.key]
         start_known = pc.left_out is None or lo >= sn[pc.first]
         end_known = pc.right_out is None or hi <= sn[pc.last]
         if travel > 0.0:
             out.extend(_hold_pieces(scenario, am, table, pc, lo, hi, t_r, dt_r))
             continue
+        xs, values, memo = _tabulated(table, pc, a, b, t_now)
         out.append(SearchPiece(
-            t_r, sn[a:b], [t_now + v for v in d[a:b]],
+            t_r, xs, values,
             lo if start_known else None, max(lo, left_out), None if start_known else (lambda pc=pc: edge("left", pc)),
             hi if end_known else None, min(hi, right_out), None if end_known else (lambda pc=pc: edge("right", pc)),
-            tag=pc, dt_r=dt_r,
+            tag=pc, dt_r=dt_r, memo=memo, memo_shift=t_now,
         ))
     return out, table, built
 

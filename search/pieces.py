@@ -16,6 +16,8 @@ end, at a right end only when nothing earlier was admissible and t_o - t_r rises
 
 from __future__ import annotations
 
+import bisect
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Callable, List, Optional, Sequence, Tuple
@@ -46,6 +48,12 @@ class Piece:
         probe: a point [m] known to lie on the piece (a piece between two nodes), or None.
         tag: anything identifying the piece for the caller.
         dt_r: the curve's derivative x [m] -> [s/m] (None where unknown), for ``"newton"``.
+        memo: a dict the caller keeps with the piece's tabulated ``xs`` and ``values`` (the same
+            numbers every time it is passed): what the outlook of the piece needs per slope
+            ``c1`` is kept there, so that for a new object (a new ``c2``) it is a few bisections
+            instead of a pass over the nodes (:func:`_outlook`; same decisions up to rounding).
+        memo_shift: how much ``values`` exceed the values the memo was made for (a start time
+            added to tabulated durations), so one memo serves every start time.
     """
 
     t_r: Callable[[float], float]
@@ -60,6 +68,8 @@ class Piece:
     probe: Optional[float] = None
     tag: object = None
     dt_r: Optional[Callable[[float], Optional[float]]] = None
+    memo: Optional[dict] = None
+    memo_shift: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -89,6 +99,51 @@ class PiecesResult:
     phases: Tuple[str, ...] = ()
 
 
+def _dip_thresholds(xs: List[float], v: List[float], h: List[float]) -> List[Tuple[float, int]]:
+    """:func:`~intercept.search.tabulated.dip_cells` as thresholds on ``c2``: with
+    ``g = h + c2`` (``h = c1 x - t_r``) below 0 at every node, each sign of a dip holds exactly
+    when ``c2`` reaches its threshold (the signs' positions and slopes do not depend on ``c2``).
+    Returns ``(threshold, first index of its cell)`` pairs."""
+    n = len(xs)
+    out: List[Tuple[float, int]] = []
+    for best in (max(range(n), key=lambda k: h[k]), min(range(n), key=lambda k: v[k])):
+        nb = [abs(h[best] - h[k]) for k in (best - 1, best + 1) if 0 <= k < n]
+        out.append((-(h[best] + 1.5 * (max(nb) if nb else math.inf)), max(best - 1, 0)))
+    slope = [(h[k + 1] - h[k]) / (xs[k + 1] - xs[k]) for k in range(n - 1)]
+    for i in range(n - 1):
+        sl = slope[i - 1] if i >= 1 else None
+        sr = slope[i + 1] if i + 1 < n - 1 else None
+        w = xs[i + 1] - xs[i]
+        if sl is not None and sr is not None:
+            if sl > 0.0 > sr:
+                x = (h[i + 1] - h[i] + sl * xs[i] - sr * xs[i + 1]) / (sl - sr)
+                if xs[i] < x < xs[i + 1]:
+                    out.append((-(h[i] + sl * (x - xs[i])), i))
+        elif sl is not None:
+            if sl > 0.0:
+                out.append((-(h[i] + sl * w), i))
+        elif sr is not None:
+            if sr < 0.0:
+                out.append((-(h[i + 1] - sr * w), i))
+    return out
+
+
+def _memo_for(p: Piece, c1: float):
+    """The piece's outlook data for slope ``c1`` (kept in ``p.memo``), or None if its
+    tabulated values are not all finite."""
+    hit = p.memo.get(c1)
+    if hit is None:
+        xs, v = list(p.xs), [t - p.memo_shift for t in p.values]
+        if not all(math.isfinite(t) for t in v):
+            hit = p.memo[c1] = False
+        else:
+            h = [c1 * x - t for x, t in zip(xs, v)]
+            prefix_max = list(itertools.accumulate(h, max))
+            th = sorted(_dip_thresholds(xs, v, h))
+            hit = p.memo[c1] = (h, prefix_max, [t for t, _ in th], list(itertools.accumulate((i for _, i in th), min)))
+    return hit or None
+
+
 def _outlook(p: Piece, c1: float, c2: float):
     """(lower bound [m] of the piece's first admissible point, search the start cell?, search
     the end cell?) read off its table, or None if the piece cannot hold a catch (t_r
@@ -97,6 +152,25 @@ def _outlook(p: Piece, c1: float, c2: float):
     xs, v = p.xs, p.values
     if not xs:
         return (p.start_bound if p.start is None else p.start, True, True)
+    m = _memo_for(p, c1) if p.memo is not None else None
+    if m is not None:
+        h, prefix_max, thresholds, first_cells = m
+        c2m = c2 - p.memo_shift  # the memo's g is h + c2m for values without the shift
+        lb0 = p.start_bound if p.start is None else p.start
+        end_cell = p.end != xs[-1] and (len(xs) == 1 or h[-1] >= h[-2])
+        if h[0] + c2m >= 0 or (p.start != xs[0] and (len(xs) == 1 or v[0] <= v[1])):
+            return (lb0, True, end_cell)
+        first_ok = bisect.bisect_left(prefix_max, -c2m)
+        if first_ok < len(xs):
+            if first_ok < 3:
+                return (xs[first_ok - 1], False, end_cell)
+            # a dip before the first admissible node: the full pass below
+        else:
+            k = bisect.bisect_right(thresholds, c2m)
+            if k > 0:
+                i0 = first_cells[k - 1]
+                return (xs[i0] if i0 > 0 else lb0, False, end_cell)
+            return (xs[-1], False, True) if end_cell else None
     g = [c1 * x + c2 - t for x, t in zip(xs, v)]
     # A cell between the piece's end and its outermost node (none if that end is a node).
     start_cell = g[0] >= 0 or (p.start != xs[0] and (len(xs) == 1 or v[0] <= v[1]))

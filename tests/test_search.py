@@ -464,3 +464,33 @@ def test_random_quasi_convex_instances(width, m_frac, t0, k_left, p_left, k_righ
     check_earliest(case, result)
     assert result.evaluations == counted.n == len(set(counted.xs))
     assert result.evaluations <= 40
+
+
+def test_piece_outlook_memo_decides_as_the_full_pass():
+    """The outlook of a piece from its memo (thresholds on c2, computed once per slope) equals
+    the pass over its nodes, for every object line (random valleys, kinks, monotone pieces)."""
+    import random
+
+    from intercept.search.pieces import Piece, _outlook
+
+    rng = random.Random(5)
+    cases = 0
+    for _ in range(400):
+        n = rng.randint(1, 30)
+        x0, step = rng.uniform(-1, 0), rng.uniform(0.005, 0.05)
+        xs = [x0 + k * step for k in range(n)]
+        shift = rng.uniform(0, 5)
+        centre, curv, kink = rng.uniform(-1, 1), rng.uniform(0, 30), rng.uniform(-2, 2)
+        base = [0.3 + curv * (x - centre) ** 2 + abs(kink * (x - centre)) + rng.uniform(0, 1e-3) for x in xs]
+        values = [shift + b for b in base]
+        start = rng.choice([None, xs[0], xs[0] - step / 2])
+        end = rng.choice([None, xs[-1], xs[-1] + step / 2])
+        kw = dict(t_r=lambda x: 0.0, xs=xs, values=values, start=start, start_bound=xs[0] - step,
+                  locate_start=None, end=end, end_bound=xs[-1] + step, locate_end=None)
+        plain, memo = Piece(**kw), Piece(**kw, memo={}, memo_shift=shift)
+        c1 = rng.uniform(0.5, 5)
+        for _ in range(20):
+            c2 = shift + rng.uniform(-2, 2) - c1 * xs[0]
+            assert _outlook(memo, c1, c2) == _outlook(plain, c1, c2)
+            cases += 1
+    assert cases == 8000
