@@ -168,7 +168,8 @@ def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, d
     ck = ("hold", pc.key, pc.first, pc.last, pc.island, pc.probe, scenario.grasp_hold)
     hit = table.located.get(ck)
     if hit is None:
-        path = BeltPath(scenario.robot, conv, q_a, s_a, e_l, min(e_r + travel, conv.s_max))
+        path = BeltPath(scenario.robot, conv, q_a, s_a, e_l, min(e_r + travel, conv.s_max),
+                        j_max=scenario.robot.j_max if scenario.timing == "ruckig" else None)
         spans: dict = {}
 
         def allowed(q, x):
@@ -290,7 +291,10 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
     table_evals = n1 - n0  # 0 when the table was already built
     if not table.pieces:
         return _no_solution(method, t0, window, "no IK solution of the grasp pose within the joint limits anywhere in the "
-                            "window" + (" on the start configuration's branch" if scenario.branch == "start" else ""),
+                            "window" + (" on the start configuration's branch" if scenario.branch == "start" else "")
+                            + (" with a velocity-matched arrival (the belt's velocity within the joint velocity limits, the "
+                               "fastest motion to it within the position limits) at a table node"
+                               if scenario.catch == "velocity-matched" else ""),
                             table_evals, 0, {"table_evaluations": table_evals, "search_evaluations": 0, "tol": tol})
     c1, c2 = scenario.object_line
     found = earliest_on_pieces(pieces, c1, c2, tol=tol, method=method)
@@ -305,8 +309,14 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solu
         msg = ("t_r > t_o over the whole searched window: the robot cannot catch the object" if found.searched else
                "no IK branch reaches the part of the window the object has still to cross within the joint limits")
         if scenario.grasp_hold > 0.0:
-            msg += (f" (with the grasp_hold of {scenario.grasp_hold:g} s: only catches whose hold stays within the joint "
-                    "limits and the tracking window count)")
+            travel = scenario.conveyor.speed * scenario.grasp_hold
+            if window[0] + travel > scenario.conveyor.s_max:
+                msg = (f"no catch leaves room for the grasp_hold of {scenario.grasp_hold:g} s: its belt travel "
+                       f"({travel:.4g} m) does not fit between the object (s = {window[0]:.4g} m at t_now or the "
+                       f"window's start) and the window's end {scenario.conveyor.s_max:.4g} m")
+            else:
+                msg += (f" (with the grasp_hold of {scenario.grasp_hold:g} s: only catches whose hold stays within the "
+                        "joint limits and the tracking window count)")
         details = {"kind": "none", "search_status": "no_sign_change", **base_details}
         return _no_solution(method, t0, window, msg, evaluations, 0, details)
     s_c, res = found.root, found.result
@@ -486,7 +496,8 @@ def _catch_rule(scenario: Scenario, sol: Solution, t0: float) -> Solution:
             sol = replace(sol, message=sol.message + f"; its own motion (details['trajectory']) is the approach: {why}")
             delay, why = 0.0, ""
         if not why:
-            why = hold_violation(robot, scenario.conveyor, q, sol.s, scenario.grasp_hold)
+            why = hold_violation(robot, scenario.conveyor, q, sol.s, scenario.grasp_hold,
+                                 j_max=robot.j_max if scenario.timing == "ruckig" else None)
     if why:
         return _no_solution(sol.method, t0, sol.window, f"the {sol.mode.value} catch at s = {sol.s:.6g} m found by "
                             f"{sol.method} is not executable under the velocity-matched rule: {why}; no catch is claimed",

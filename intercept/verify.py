@@ -201,7 +201,8 @@ def _dense(sc, points: int) -> dict:
             x = float(xs[i])
             recs = sorted((r for r in (am.arrival_on(x, key) for key in keys) if r.reachable and r.time <= c1 * x + c2),
                           key=lambda r: r.time)
-            if any(not hold_violation(sc.robot, sc.conveyor, r.q, x, hold) for r in recs):
+            jerk = sc.robot.j_max if sc.timing == "ruckig" else None
+            if any(not hold_violation(sc.robot, sc.conveyor, r.q, x, hold, j_max=jerk) for r in recs):
                 ok = ok[k:]
                 break
         else:

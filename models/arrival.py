@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from intercept.exceptions import InvalidInput
+from intercept.exceptions import InterceptError, InvalidInput
 
 from .analytic_ik import branch_name
 from .hold import CATCH_RULES, target_state, target_velocity
@@ -339,7 +339,12 @@ class ArrivalModel(TableMixin):
             qd, qdd = target_velocity(self.robot, self.conveyor, q), None
         if qd is None or np.any(np.abs(qd) > self._v):
             return math.inf
-        return self.timing.duration_to_state_within(self.q0, q, qd, self.v0, self._lo, self._hi, a_to=qdd)
+        try:
+            return self.timing.duration_to_state_within(self.q0, q, qd, self.v0, self._lo, self._hi, a_to=qdd)
+        except InterceptError:
+            # a target state Ruckig refuses: e.g. at |qd| near v_max with a tracking
+            # acceleration pushing on past it, under jerk limits no motion arrives there
+            return math.inf
 
     def _duration_list(self, target: list) -> float:
         if self._matched:

@@ -317,7 +317,10 @@ class TableMixin:
             return hit, False
         conv = self.conveyor
         width = conv.s_max - conv.s_min
-        n = min(GRID_MAX, max(3, int(math.ceil(width / GRID_STEP)) + 1))
+        # velocity-matched: t_r also ends where the belt's velocity or the fastest motion
+        # breaks a joint limit, and no slack finds such a stretch between two nodes: a finer grid
+        step = GRID_STEP / 3.0 if getattr(self, "_matched", False) else GRID_STEP
+        n = min(GRID_MAX, max(3, int(math.ceil(width / step)) + 1))
         s = np.linspace(conv.s_min, conv.s_max, n)
         Q, L, own = self.backend.solve_flat(s)
         self._count(int(s.size))

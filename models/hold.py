@@ -206,8 +206,9 @@ class BeltPath:
     the edge of the reach)."""
 
     def __init__(self, robot: Any, conveyor: Any, q_a: Any, s_a: float, s_from: float, s_to: float,
-                 ds: float = PATH_STEP):
+                 ds: float = PATH_STEP, j_max: Any = None):
         self.robot, self.conveyor = robot, conveyor
+        self.j_max = None if j_max is None else np.asarray(j_max, dtype=float)
         s_a = float(s_a)
         ends = [s_a, s_a]
         rows: list = []
@@ -254,6 +255,12 @@ class BeltPath:
             return hit
         robot, conv = self.robot, self.conveyor
         flags = [bool(_sample_violation(robot, q + shift, qd, qdd, 1e-9)) for q, qd, qdd in zip(self.q, self.qd, self.qdd)]
+        if self.j_max is not None and len(flags) > 1:  # the jerk between neighbouring samples (no bisection: to a sample)
+            dt = np.diff(self.xs) / conv.speed
+            jerk = np.abs(np.diff(self.qdd, axis=0)) / np.maximum(dt, 1e-12)[:, None]
+            over = np.any(jerk > self.j_max * (1 + 1e-9), axis=1)
+            for i in np.nonzero(over)[0].tolist():
+                flags[i] = flags[i + 1] = True
         out: list = []
         n = len(flags)
         for i, is_bad in enumerate(flags):
@@ -294,11 +301,12 @@ def hold_samples(hold: float, step: float = HOLD_STEP) -> np.ndarray:
     return np.linspace(0.0, hold, k + 1)
 
 
-def hold_violation(robot: Any, conveyor: Any, q_f: Any, s: float, hold: float, tol: float = 1e-6) -> str:
+def hold_violation(robot: Any, conveyor: Any, q_f: Any, s: float, hold: float, tol: float = 1e-6,
+                   j_max: Any = None) -> str:
     """Why the tool cannot follow the belt from the catch at ``s`` [m] with ``q_f`` for ``hold``
     seconds ("" if it can): the tracking window's end, the path (:func:`follow_belt`), then at
-    every sample (:data:`HOLD_STEP` apart) the joint limits, ``|qd| <= v_max`` and
-    ``|qdd| <= a_max`` (to a relative ``tol``, looser than the 1e-9 of :class:`BeltPath`,
+    every sample (:data:`HOLD_STEP` apart) the joint limits, ``|qd| <= v_max``,
+    ``|qdd| <= a_max`` and, given ``j_max`` (a jerk-limited law), the jerk between samples (to a relative ``tol``, looser than the 1e-9 of :class:`BeltPath`,
     so a catch at the end of a stretch it found is not refused for rounding)."""
     if hold <= 0.0:
         return ""
@@ -307,11 +315,19 @@ def hold_violation(robot: Any, conveyor: Any, q_f: Any, s: float, hold: float, t
         return (f"the hold of {hold:g} s ends at s = {s_end:.6g} m, past the tracking window's end "
                 f"{conveyor.s_max:.6g} m")
     tau = hold_samples(hold).tolist()
+    prev = None
     try:
         for t, (q, qd, qdd) in zip(tau, _walk(robot, conveyor, q_f, s, tau)):
             why = _sample_violation(robot, q, qd, qdd, tol)
+            if not why and j_max is not None and prev is not None:
+                jerk = np.abs(qdd - prev[1]) / (t - prev[0])
+                bad = np.nonzero(jerk > np.asarray(j_max) * (1 + tol))[0]
+                if bad.size:
+                    j = int(bad[0])
+                    why = f"joint {robot.joint_names[j]!r} needs jerk {jerk[j]:.6g} beyond its limit {float(np.asarray(j_max)[j]):.6g}"
             if why:
                 return f"{why}, {t:.4g} s into the hold (s = {float(s) + conveyor.speed * t:.6g} m)"
+            prev = (t, qdd.copy())
     except _PathEnds as exc:
         return str(exc)
     return ""

@@ -161,7 +161,10 @@ def matched_approach(scenario: Any, q_f: Any, qd_f: Any, T: float):
         return traj, 0.0, ""
     if scenario.v0 is not None and np.any(scenario.v0 != 0):
         return None, 0.0, f"the approach to the catch {T:.9g} s after t_now: {out}, and the robot starts moving"
-    fastest = law.trajectory_to_state(scenario.q0, q_f, qd_f, None, a_to=a_to)
+    try:
+        fastest = law.trajectory_to_state(scenario.q0, q_f, qd_f, None, a_to=a_to)
+    except InterceptError as exc:
+        return None, 0.0, f"the approach to the catch {T:.9g} s after t_now: {out}, and Ruckig refuses the fastest one ({exc})"
     late = _leaves_limits(robot, fastest)
     if late or fastest.duration > T + 1e-9:
         return None, 0.0, (f"the approach to the catch {T:.9g} s after t_now: {out}, and the fastest one "

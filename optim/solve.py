@@ -163,6 +163,20 @@ def _motion_range(traj: dict) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
+def _ruckig_fits(scenario: Any, problem: RendezvousProblem, T: float, q: np.ndarray) -> bool:
+    """Does the executed approach of a velocity-matched catch (Ruckig's, stretched or started
+    late: :func:`~intercept.models.trajectory.matched_approach`) reach ``(q, J^+ v)`` at ``T``?"""
+    from intercept.models.hold import target_velocity
+    from intercept.models.trajectory import matched_approach
+
+    robot = scenario.robot
+    qd = target_velocity(robot, scenario.conveyor, q)
+    if qd is None or np.any(np.abs(qd) > robot.v_max * (1 + 1e-7)):
+        return False
+    traj, _, _ = matched_approach(scenario, q, np.clip(qd, -robot.v_max, robot.v_max), T - problem.t_now)
+    return traj is not None
+
+
 def judge(scenario: Any, problem: RendezvousProblem, T: float, q_f: np.ndarray, *, moving_end: bool = False,
           own_motion: bool = False, trajectory: dict | None = None) -> dict:
     """An NLP answer ``(T, q_f)`` judged by its own joint target.
@@ -214,11 +228,21 @@ def judge(scenario: Any, problem: RendezvousProblem, T: float, q_f: np.ndarray, 
             out["why"] = f"q_f is on branch {branch_name(label)}, not the start configuration's (branch rule 'start')"
             out["branch_excluded"] = True
             return out
-    if moving_end and trajectory is not None:
-        # arriving moving, this motion may be the approach itself (where Ruckig's fastest one
-        # leaves the limits): it must keep them between its samples too
+    if moving_end and trajectory is not None and not _ruckig_fits(scenario, problem, T, q):
+        # arriving moving, this motion is the approach itself where Ruckig's does not fit (its
+        # fastest one leaves the limits): it must keep them between its samples too, and end
+        # with the joint velocity the hold starts with (J^+ v: on a redundant arm the NLP may
+        # end on another one with the same tool velocity)
         m_lo, m_hi = _motion_range(trajectory)
         bad = np.nonzero((m_lo < lo - LIMIT_TOL) | (m_hi > hi + LIMIT_TOL))[0]
+        from intercept.models.hold import target_velocity
+
+        qd_hold = target_velocity(robot, scenario.conveyor, q)
+        qd_end = np.asarray(trajectory["qdot"], dtype=float)[-1]
+        if not bad.size and (qd_hold is None or np.max(np.abs(qd_end - qd_hold)) > 1e-6 * max(1.0, float(np.max(robot.v_max)))):
+            out["why"] = ("its own motion ends with another joint velocity than J^+ v_belt, the one the hold and the "
+                          "executed trajectory start with (a redundant arm), and Ruckig's approach to its target does not fit")
+            return out
         if bad.size:
             j = int(bad[0])
             out["why"] = (f"its own motion takes joint {robot.joint_names[j]!r} to [{m_lo[j]:.9g}, {m_hi[j]:.9g}] between "
@@ -229,7 +253,7 @@ def judge(scenario: Any, problem: RendezvousProblem, T: float, q_f: np.ndarray, 
     if hold > 0.0:
         from intercept.models.hold import hold_violation
 
-        why = hold_violation(robot, scenario.conveyor, q, s, hold)
+        why = hold_violation(robot, scenario.conveyor, q, s, hold, j_max=robot.j_max if scenario.timing == "ruckig" else None)
         if why:
             out["why"] = f"the tool cannot follow the belt for the grasp_hold of {hold:g} s: {why}"
             return out
@@ -258,12 +282,12 @@ def _solve_start(scenario, problem, built, backend, start, moving_end) -> dict:
     run = _solve_once(scenario, problem, built, backend, start, moving_end, None)
     verdict = run["verdict"]
     tightened = problem
-    for _ in range(4):  # a motion over a limit between its samples: the node bounds pulled in by a little more
+    for _ in range(8):  # a motion over a limit between its samples: the node bounds pulled in by a little more
         excess = None if verdict is None else verdict.get("motion_excess")
         if excess is None:
             break
-        tightened = dataclasses.replace(tightened, q_lower=tightened.q_lower + 1.2 * excess[0] + 1e-7 * (excess[0] > 0),
-                                        q_upper=tightened.q_upper - 1.2 * excess[1] - 1e-7 * (excess[1] > 0))
+        tightened = dataclasses.replace(tightened, q_lower=tightened.q_lower + 1.5 * excess[0] + 1e-7 * (excess[0] > 0),
+                                        q_upper=tightened.q_upper - 1.5 * excess[1] - 1e-7 * (excess[1] > 0))
         again = _solve_once(scenario, tightened, built, backend, start, moving_end, None, judge_problem=problem)
         again["iterations"] += run["iterations"]
         again["solve_time_s"] += run["solve_time_s"]

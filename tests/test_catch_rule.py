@@ -131,7 +131,8 @@ def _dense_first(sc: Scenario, sol, hold: float, n: int = 2001):
         x = float(x)
         for key in keys:  # every curve: a slower one may be the only one whose hold clears
             arr = am.arrival_on(x, key)
-            if arr.reachable and arr.time <= c1 * x + c2 and not hold_violation(sc.robot, sc.conveyor, arr.q, x, hold):
+            jerk = sc.robot.j_max if sc.timing == "ruckig" else None
+            if arr.reachable and arr.time <= c1 * x + c2 and not hold_violation(sc.robot, sc.conveyor, arr.q, x, hold, j_max=jerk):
                 return x, xs[1] - xs[0]
     return None, xs[1] - xs[0]
 
@@ -363,3 +364,22 @@ def test_at_rest_trajectory_on_random_scenarios(timing):
         np.testing.assert_allclose(pin_tool, sc.conveyor.grasp_position(sol.s), atol=1e-9)
         checked += 1
     assert checked >= 4
+
+
+def test_second_review_cases():
+    # seed 201 #22 (ruckig): target states Ruckig refuses under jerk limits are +inf, not a crash
+    sc = _matched(random_scenarios(201, 23)[22], 0.1, "ruckig")
+    plan(sc)
+    # seed 203 #10: a velocity-matched stretch of ~14 mm between two nodes of the at-rest grid
+    sc = _matched(random_scenarios(203, 11)[10])
+    sol = plan(sc)
+    first, step = _dense_first(sc, sol, 0.0)
+    assert sol.found and first - step - 1e-9 <= sol.s <= first + 1e-9
+    # seed 201 #83 (ruckig, hold 0.3): the hold's jerk is checked too
+    sc = _matched(random_scenarios(201, 84)[83], 0.3, "ruckig")
+    sol = plan(sc)
+    if sol.found:
+        tr = sol.trajectory(0.004)
+        hold = np.nonzero(np.array(tr.phase) == "hold")[0]
+        jerk = np.abs(np.diff(tr.qdd[hold], axis=0)) / np.diff(tr.t[hold])[:, None]
+        assert np.all(jerk <= sc.robot.j_max * (1 + 1e-3))
