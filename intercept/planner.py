@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import bisect
+from collections import OrderedDict
 import math
 import time
 from dataclasses import replace
@@ -111,6 +112,10 @@ def _no_solution(method, t0, window, message, evaluations=0, iterations=0, detai
     )
 
 
+#: Hold intervals kept per arrival table (pieces x hold values), least recently used dropped.
+HOLD_CACHE = 512
+
+
 def _tabulated(table, pc, a: int, b: int, t_now: float) -> tuple[list, list, dict]:
     """Nodes ``a:b`` of piece ``pc`` as search data: belt coordinates, t_r values at ``t_now``
     and the search's memo for the durations there (kept in the table, shared by every object
@@ -165,9 +170,12 @@ def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, d
         e_r = sn[pc.last] if pc.right_out is None else am.located_edge(pc, "right", table)[0]
         s_a, q_a = sn[pc.first], table.targets[pc.key][pc.first]
         nodes = list(range(pc.first, pc.last + 1))
-    ck = ("hold", pc.key, pc.first, pc.last, pc.island, pc.probe, scenario.grasp_hold)
-    hit = table.located.get(ck)
-    if hit is None:
+    ck = (pc.key, pc.first, pc.last, pc.island, pc.probe, scenario.grasp_hold)
+    kept = table.located.setdefault("hold-intervals", OrderedDict())  # bounded: a study may sweep the hold
+    hit = kept.get(ck)
+    if hit is not None:
+        kept.move_to_end(ck)
+    else:
         path = BeltPath(scenario.robot, conv, q_a, s_a, e_l, min(e_r + travel, conv.s_max),
                         j_max=scenario.robot.j_max if scenario.timing == "ruckig" else None)
         spans: dict = {}
@@ -196,7 +204,9 @@ def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, d
                         hit[-1] = (hit[-1][0], max(hit[-1][1], w))  # touching at a node: one stretch
                     else:
                         hit.append((u, w))
-        table.located[ck] = hit
+        kept[ck] = hit
+        while len(kept) > HOLD_CACHE:
+            kept.popitem(last=False)
     out = []
     t_now = scenario.t_now
     for u, w in hit:
