@@ -45,7 +45,11 @@ def plot_joint_trajectory(trajectory, robot, *, axes=None):
         ax.grid(True, lw=0.3, alpha=0.5)
     axes[0].legend(fontsize=8, ncol=min(len(names), 6), loc="upper center", bbox_to_anchor=(0.5, 1.25), frameon=False)
     axes[-1].set_xlabel("t [s]  (grey: waiting at the target or the start; green: following the belt; dashed: joint limits)")
-    axes[0].set_title(f"{robot.name}: {trajectory.timing} approach, arrival {trajectory.arrival:.4f} s, "
+    rule = ""
+    if "hold" in set(trajectory.phase):
+        hold_t = trajectory.t[np.asarray(trajectory.phase) == "hold"]
+        rule = f", moving with the belt, hold {hold_t[-1] - trajectory.catch:.3g} s"
+    axes[0].set_title(f"{robot.name}: {trajectory.timing} approach{rule}, arrival {trajectory.arrival:.4f} s, "
                       f"catch {trajectory.catch:.4f} s, dt {1e3 * trajectory.dt:g} ms", fontsize=10, pad=28)
     return axes
 
