@@ -15,6 +15,7 @@ from intercept.exceptions import InvalidInput, UnknownName
 from intercept.models.scenario import Scenario
 from intercept.search import earliest_on_pieces
 from intercept.search.pieces import Piece as SearchPiece
+from intercept.search.roots import nonnegative_end
 
 from .solution import Mode, PointAssessment, PointMode, Solution, Status
 
@@ -546,24 +547,7 @@ def _meet_exactly(scenario: Scenario, sol: Solution) -> tuple[Solution, int]:
         a, ga, step = b, gb, 2.0 * step
     if not (gb >= 0.0 and math.isfinite(ga)):
         return sol, am.evaluations - n0
-    side = 0
-    for _ in range(60):
-        if gb <= 1e-12 or b - a <= 1e-15:
-            break
-        x = b - gb * (b - a) / (gb - ga)
-        if not a < x < b:
-            x = 0.5 * (a + b)
-        gx, rx = g(x)
-        if gx >= 0.0:
-            b, gb, rb = x, gx, rx
-            if side == 1:
-                ga *= 0.5
-            side = 1
-        else:
-            a, ga = x, gx
-            if side == -1:
-                gb *= 0.5
-            side = -1
+    b, gb, rb = nonnegative_end(g, a, ga, b, gb, ftol=1e-12, xtol=1e-15, payload=rb)
     moved = _solution_at(scenario, b, sol.mode, method=sol.method, evaluations=sol.evaluations, iterations=sol.iterations,
                          t0=time.perf_counter() - sol.solve_time_s, window=sol.window, details=sol.details, arrival=rb,
                          message=sol.message + f"; moved {b - sol.s:.3g} m on to where the robot is not late")

@@ -494,3 +494,17 @@ def test_piece_outlook_memo_decides_as_the_full_pass():
             assert _outlook(memo, c1, c2) == _outlook(plain, c1, c2)
             cases += 1
     assert cases == 8000
+
+
+def test_nonnegative_end_lands_just_past_the_root():
+    from intercept.search.roots import nonnegative_end
+
+    calls = []
+
+    def f(x):
+        calls.append(x)
+        return x ** 3 - 2.0, ("at", x)
+
+    b, fb, payload = nonnegative_end(f, 0.0, -2.0, 2.0, 6.0, ftol=1e-12)
+    assert 0.0 <= fb <= 1e-12 and b == pytest.approx(2.0 ** (1 / 3), abs=1e-12)
+    assert payload == ("at", b) and len(calls) < 20
