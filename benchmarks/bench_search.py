@@ -33,6 +33,7 @@ import pinocchio as pin
 
 from intercept import InterceptError, Scenario, plan, preset_names
 from intercept.models import ConveyedObject
+from intercept.search.peers import peer_evaluations
 
 METHODS = ("newton", "improved", "bisection")
 TOL = 1e-4
@@ -67,33 +68,6 @@ def fk_unit(robot) -> float:
     for _ in range(5000):
         pin.framesForwardKinematics(model, data, q)
     return (time.process_time() - t0) / 5000
-
-
-class _Stop(Exception):
-    pass
-
-
-def peer_evaluations(solver, g, a: float, b: float, g_a: float, g_b: float) -> int:
-    """Evaluations of ``g`` a scipy root finder needs on [a, b] until ``|g| < TOL`` (the ends known)."""
-    known = {a: g_a, b: g_b}
-    count = [0]
-
-    def f(x):
-        if x in known:
-            return known[x]
-        count[0] += 1
-        v = g(x)
-        if abs(v) < TOL:
-            raise _Stop
-        return v
-
-    try:
-        solver(f, a, b, xtol=1e-12, maxiter=200)
-    except _Stop:
-        pass
-    except (ValueError, RuntimeError):
-        return -1
-    return count[0]
 
 
 def measure(scenarios, first: bool) -> dict:
@@ -184,8 +158,8 @@ def main(argv=None):
         ga, gb = g(a), g(b)
         for m in METHODS:
             per[m].append(rows[m][i]["crossing"])
-        per["brentq"].append(peer_evaluations(brentq, g, a, b, ga, gb))
-        per["toms748"].append(peer_evaluations(toms748, g, a, b, ga, gb))
+        per["brentq"].append(peer_evaluations(brentq, g, a, b, ga, gb, TOL, on_error=-1))
+        per["toms748"].append(peer_evaluations(toms748, g, a, b, ga, gb, TOL, on_error=-1))
     n = len(per["brentq"])
     print(f"\nsearch phase on the same {n} crossing brackets (the winning piece's; next-object plans), evaluations mean / max:")
     for m, v in per.items():

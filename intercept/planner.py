@@ -483,7 +483,8 @@ def plan(
 def _catch_rule(scenario: Scenario, sol: Solution, t0: float) -> Solution:
     """A catch under the velocity-matched rule: the approach stretched to the catch time (checked
     with Ruckig's minimum duration), the hold checked at its samples."""
-    from intercept.models.hold import hold_violation, target_velocity
+    from intercept.models.hold import hold_violation
+    from intercept.models.trajectory import matched_approach
 
     if not sol.found:
         return sol
@@ -492,21 +493,14 @@ def _catch_rule(scenario: Scenario, sol: Solution, t0: float) -> Solution:
         sol, extra = _meet_exactly(scenario, sol)
     q = np.asarray(sol.q, dtype=float)
     robot = scenario.robot
-    qd = target_velocity(robot, scenario.conveyor, q)
-    why = ""
-    if qd is None or np.any(np.abs(qd) > robot.v_max * (1 + 1e-7)):
-        why = "the belt's velocity at the catch needs joint velocities above the limits"
-    else:
-        qd = np.clip(qd, -robot.v_max, robot.v_max)  # an NLP answer on a velocity bound, to its tolerance
-        from intercept.models.trajectory import matched_approach
-
-        traj, delay, why = matched_approach(scenario, q, qd, sol.catch_time - scenario.t_now)
+    traj, delay, why, qd = matched_approach(scenario, q, sol.catch_time - scenario.t_now)
+    if qd is not None:
         if traj is None and sol.details.get("formulation") == "trajectory" and sol.details.get("trajectory") is not None:
             # the NLP's own motion reaches the state within the limits at its nodes (it may where
             # the time-optimal Ruckig motion leaves them: the search's t_r is inf there)
             sol = replace(sol, message=sol.message + f"; its own motion (details['trajectory']) is the approach: {why}")
             delay, why = 0.0, ""
-        if not why:
+        if not why and "nlp_status" not in sol.details:  # an NLP answer's hold was checked by its judge
             why = hold_violation(robot, scenario.conveyor, q, sol.s, scenario.grasp_hold,
                                  j_max=robot.j_max if scenario.timing == "ruckig" else None)
     if why:

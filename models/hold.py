@@ -19,6 +19,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from .arrival_table import TWO_PI
+
 __all__ = ["CATCH_RULES", "HOLD_STEP", "MAX_HOLD", "target_velocity", "target_state", "follow_belt", "hold_violation", "BeltPath", "hold_intervals", "PATH_STEP"]
 
 #: The catch rules: arrive at rest (the paper's), or moving with the belt.
@@ -30,7 +32,6 @@ HOLD_STEP = 0.004
 #: Longest hold [s] a scenario may ask for.
 MAX_HOLD = 60.0
 
-TWO_PI = 2.0 * math.pi
 _CORRECT_TOL = 1e-12  # pose error [m, rad] of the corrector
 _CORRECT_ITERS = 12
 
@@ -113,7 +114,6 @@ def _walk(robot: Any, conveyor: Any, q_f: Any, s: float, tau):
     """Yield ``(q, qd, qdd)`` at each ``tau`` [s] after the catch (increasing, from 0) along
     the belt from ``(s, q_f)``; raises :class:`_PathEnds` where the path cannot be followed."""
     q = np.array(q_f, dtype=float)
-    twist = belt_twist(conveyor)
     prev_t, qd, qdd = 0.0, None, None
     for k, t in enumerate(tau):
         x = float(s) + conveyor.speed * t
@@ -127,11 +127,10 @@ def _walk(robot: Any, conveyor: Any, q_f: Any, s: float, tau):
             if float(np.max(np.abs(q_new - q_pred))) > max(1e-3, 10.0 * h * float(np.max(np.abs(qd))) + 1e-6):
                 raise _PathEnds(f"the joint path jumps near s = {x:.6g} m (a singularity)")
             q = q_new
-        J = _jacobian(robot, q)
-        qd = _solve(J, twist)
-        qdd = None if qd is None else _tracking_acceleration(robot, q, qd, J)
-        if qd is None or qdd is None:
+        st = target_state(robot, conveyor, q)
+        if st is None:
             raise _PathEnds(f"singular configuration at s = {x:.6g} m")
+        qd, qdd = st
         yield q, qd, qdd
         prev_t = t
 

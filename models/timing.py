@@ -316,6 +316,17 @@ def position_range(trajectory: Any) -> tuple[np.ndarray, np.ndarray]:
     return np.array(lows, dtype=float), np.array(highs, dtype=float)
 
 
+def outside_range(trajectory: Any, lower: Any, upper: Any, tol: float = 1e-9):
+    """The first joint a ``ruckig.Trajectory`` takes outside ``[lower, upper]`` (beyond ``tol``),
+    as ``(joint index, lowest, highest position)`` (:func:`position_range`), or None."""
+    pmin, pmax = position_range(trajectory)
+    bad = np.nonzero((pmin < np.asarray(lower) - tol) | (pmax > np.asarray(upper) + tol))[0]
+    if not bad.size:
+        return None
+    j = int(bad[0])
+    return j, float(pmin[j]), float(pmax[j])
+
+
 class TimingLaw(ABC):
     """How long a robot arm takes to move between two joint configurations.
 
@@ -447,13 +458,8 @@ class TimingLaw(ABC):
         ``[lower, upper]`` on the way (moving to a target *with* a velocity, a joint may
         overshoot or back up; Ruckig's open-source version does not take position limits;
         :func:`position_range`)."""
-        lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-
         def read(t):
-            pmin, pmax = position_range(t)
-            if np.any(pmin < lo - 1e-9) or np.any(pmax > hi + 1e-9):
-                return math.inf
-            return float(t.duration)
+            return math.inf if outside_range(t, lower, upper) is not None else float(t.duration)
 
         return self._state_law()._state(q_from, q_to, v_from, v_to, None, read, a_to=a_to)
 

@@ -116,26 +116,29 @@ def _grid(t0: float, t_end: float, dt: float, instants) -> np.ndarray:
 
 
 def _leaves_limits(robot: Any, traj: Any) -> str:
-    from .timing import position_range
+    from .timing import outside_range
 
-    pmin, pmax = position_range(traj)
-    for j in range(robot.nq):
-        if pmin[j] < robot.q_lower[j] - 1e-9 or pmax[j] > robot.q_upper[j] + 1e-9:
-            return (f"joint {robot.joint_names[j]!r} to [{pmin[j]:.6g}, {pmax[j]:.6g}], outside its limits "
-                    f"[{robot.q_lower[j]:.6g}, {robot.q_upper[j]:.6g}]")
-    return ""
+    out = outside_range(traj, robot.q_lower, robot.q_upper)
+    if out is None:
+        return ""
+    j, lo, hi = out
+    return (f"joint {robot.joint_names[j]!r} to [{lo:.6g}, {hi:.6g}], outside its limits "
+            f"[{robot.q_lower[j]:.6g}, {robot.q_upper[j]:.6g}]")
 
 
-def matched_approach(scenario: Any, q_f: Any, qd_f: Any, T: float):
-    """The approach of a velocity-matched catch: from the start state to ``(q_f, qd_f)`` in
-    exactly ``T`` [s]. Ruckig's trajectory stretched to ``T`` (``minimum_duration``) if it stays
-    within the joint limits; else, from a start at rest, the time-optimal trajectory started
-    ``T - T_min`` later (the robot waits at its start pose; that trajectory is within the limits
-    wherever t_r is finite). Ruckig's open-source version takes no position limits, hence the check.
+def matched_approach(scenario: Any, q_f: Any, T: float):
+    """The approach of a velocity-matched catch: from the start state to ``(q_f, qd_f)``,
+    ``qd_f = J^+ [v_belt; 0]`` (:func:`~intercept.models.hold.target_state`; an answer within a
+    relative 1e-7 of a velocity limit is put on it), in exactly ``T`` [s]. Ruckig's trajectory
+    stretched to ``T`` (``minimum_duration``) if it stays within the joint limits; else, from a
+    start at rest, the time-optimal trajectory started ``T - T_min`` later (the robot waits at its
+    start pose; that trajectory is within the limits wherever t_r is finite). Ruckig's
+    open-source version takes no position limits, hence the check.
 
     Returns:
-        ``(trajectory, delay [s], why)``: a ``ruckig.Trajectory`` and the wait before it, or
-        ``(None, 0, reason)`` when neither fits.
+        ``(trajectory, delay [s], why, qd_f)``: a ``ruckig.Trajectory`` and the wait before it, or
+        ``(None, 0, reason, qd_f)`` when neither fits; ``qd_f`` is None where no joint velocity
+        within the limits moves the tool with the belt (singular, or beyond a limit).
     """
     from intercept.exceptions import InterceptError
 
@@ -143,10 +146,18 @@ def matched_approach(scenario: Any, q_f: Any, qd_f: Any, T: float):
 
     robot = scenario.robot
     law = scenario.arrival_model.timing
-    a_to = None
-    if law.jerk_limited:  # end with the hold's tracking acceleration (no jump in acceleration)
-        st = target_state(robot, scenario.conveyor, q_f)
-        a_to = None if st is None else np.clip(st[1], -robot.a_max, robot.a_max)
+    st = target_state(robot, scenario.conveyor, q_f)
+    if st is None:
+        return None, 0.0, "the joint target is singular: no joint velocity moves the tool with the belt", None
+    qd_f, qdd_f = st
+    over = np.abs(qd_f) > robot.v_max * (1 + 1e-7)
+    if over.any():
+        j = int(np.argmax(over))
+        return None, 0.0, (f"moving with the belt needs joint {robot.joint_names[j]!r} at {qd_f[j]:.6g} rad/s, "
+                           f"beyond its limit {robot.v_max[j]:.6g} rad/s"), None
+    qd_f = np.clip(qd_f, -robot.v_max, robot.v_max)
+    # under jerk limits, end with the hold's tracking acceleration (no jump in acceleration)
+    a_to = np.clip(qdd_f, -robot.a_max, robot.a_max) if law.jerk_limited else None
     try:
         traj = law.trajectory_to_state(scenario.q0, q_f, qd_f, scenario.v0, duration=T, a_to=a_to)
     except InterceptError as exc:  # e.g. a stretch of hours: Ruckig gives up
@@ -158,18 +169,19 @@ def matched_approach(scenario: Any, q_f: Any, qd_f: Any, T: float):
             out = _leaves_limits(robot, traj)
             out = f"stretched to the catch time it takes {out}" if out else ""
     if not out:
-        return traj, 0.0, ""
+        return traj, 0.0, "", qd_f
     if scenario.v0 is not None and np.any(scenario.v0 != 0):
-        return None, 0.0, f"the approach to the catch {T:.9g} s after t_now: {out}, and the robot starts moving"
+        return None, 0.0, f"the approach to the catch {T:.9g} s after t_now: {out}, and the robot starts moving", qd_f
     try:
         fastest = law.trajectory_to_state(scenario.q0, q_f, qd_f, None, a_to=a_to)
     except InterceptError as exc:
-        return None, 0.0, f"the approach to the catch {T:.9g} s after t_now: {out}, and Ruckig refuses the fastest one ({exc})"
+        return None, 0.0, (f"the approach to the catch {T:.9g} s after t_now: {out}, and Ruckig refuses the fastest "
+                           f"one ({exc})"), qd_f
     late = _leaves_limits(robot, fastest)
     if late or fastest.duration > T + 1e-9:
         return None, 0.0, (f"the approach to the catch {T:.9g} s after t_now: {out}, and the fastest one "
-                           + (f"takes {late}" if late else f"needs {fastest.duration:.9g} s"))
-    return fastest, max(0.0, T - fastest.duration), ""
+                           + (f"takes {late}" if late else f"needs {fastest.duration:.9g} s")), qd_f
+    return fastest, max(0.0, T - fastest.duration), "", qd_f
 
 
 class _OwnMotion:
@@ -189,7 +201,7 @@ class _OwnMotion:
 
 def _matched_trajectory(scenario: Any, q_target: Any, arrival: float, catch: float, dt: float, s: float | None,
                         own: dict | None = None) -> JointTrajectory:
-    from .hold import follow_belt, target_velocity
+    from .hold import follow_belt
 
     robot, conv = scenario.robot, scenario.conveyor
     t0 = float(scenario.t_now)
@@ -200,17 +212,9 @@ def _matched_trajectory(scenario: Any, q_target: Any, arrival: float, catch: flo
     qf = np.asarray(q_target, dtype=float)
     if s is None:
         s = conv.coordinate_of(robot.tool_position(qf))
-    qd_f = target_velocity(robot, conv, qf)
+    traj, delay, why, qd_f = matched_approach(scenario, qf, catch - t0)
     if qd_f is None:
-        raise InvalidInput("the joint target is singular: no joint velocity moves the tool with the belt")
-    over = np.abs(qd_f) > robot.v_max * (1 + 1e-7)
-    if over.any():
-        j = int(np.argmax(over))
-        raise InvalidInput(f"moving with the belt needs joint {robot.joint_names[j]!r} at {qd_f[j]:.6g} rad/s, "
-                           f"beyond its limit {robot.v_max[j]:.6g} rad/s")
-    qd_f = np.clip(qd_f, -robot.v_max, robot.v_max)
-    T = catch - t0
-    traj, delay, why = matched_approach(scenario, qf, qd_f, T)
+        raise InvalidInput(why)
     if traj is None and own is not None and abs(float(np.asarray(own["t"])[-1]) - catch) < 1e-9:
         traj, delay = _OwnMotion(own, t0), 0.0  # checked between its samples by the NLP's judge
     if traj is None:

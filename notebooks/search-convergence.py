@@ -47,6 +47,7 @@ from intercept.plotting import plot_scenario
 from scipy.optimize import brentq, toms748
 
 from intercept.search import bisection, first_crossing, improved_bisection, newton
+from intercept.search.peers import peer_evaluations
 
 CASES = ["front-begin", "front-center", "front-end", "rear-center", "too-fast"]
 METHODS = ["bisection", "improved", "newton"]
@@ -128,30 +129,6 @@ plt.show()
 # at the first point within `tol` like the searches (the reference peers).
 
 # %%
-class Within(Exception):
-    pass
-
-
-def peer(solver, g, a, b, g_a, g_b, tol):
-    # evaluations scipy's root finder needs until |g| < tol (the bracket's end values given)
-    known, n = {a: g_a, b: g_b}, [0]
-
-    def f(x):
-        if x in known:
-            return known[x]
-        n[0] += 1
-        v = g(x)
-        if abs(v) < tol:
-            raise Within
-        return v
-
-    try:
-        solver(f, a, b, xtol=1e-14, maxiter=200)
-    except Within:
-        pass
-    return n[0]
-
-
 print(f"{'case':13s} {'bracket [m]':>22s} {'tol [s]':>8s} {'4.1':>4s} {'4.2':>4s} {'newton':>6s} {'brentq':>6s} {'toms748':>7s}")
 rows = []
 for name in CASES[:4]:
@@ -167,7 +144,8 @@ for name in CASES[:4]:
         r42 = improved_bisection(sc.robot_arrival_time, c1, c2, a, b, tol=tol, t_r_lo=t_a, t_r_hi=t_b)
         rn = newton(sc.robot_arrival_time, c1, c2, a, b, tol=tol, t_r_lo=t_a, t_r_hi=t_b)
         assert r41.converged and r42.converged and rn.converged and abs(r41.root - rn.root) < 1e-2
-        nb, nt = peer(brentq, g, a, b, g(a), g(b), tol), peer(toms748, g, a, b, g(a), g(b), tol)
+        nb = peer_evaluations(brentq, g, a, b, g(a), g(b), tol, xtol=1e-14)
+        nt = peer_evaluations(toms748, g, a, b, g(a), g(b), tol, xtol=1e-14)
         rows.append((r41.evaluations, r42.evaluations, rn.evaluations, nb, nt))
         print(f"{name:13s} [{a:+.5f}, {b:+.5f}] {tol:8.0e} {r41.evaluations:4d} {r42.evaluations:4d} "
               f"{rn.evaluations:6d} {nb:6d} {nt:7d}")

@@ -166,15 +166,9 @@ def _motion_range(traj: dict) -> tuple[np.ndarray, np.ndarray]:
 def _ruckig_fits(scenario: Any, problem: RendezvousProblem, T: float, q: np.ndarray) -> bool:
     """Does the executed approach of a velocity-matched catch (Ruckig's, stretched or started
     late: :func:`~intercept.models.trajectory.matched_approach`) reach ``(q, J^+ v)`` at ``T``?"""
-    from intercept.models.hold import target_velocity
     from intercept.models.trajectory import matched_approach
 
-    robot = scenario.robot
-    qd = target_velocity(robot, scenario.conveyor, q)
-    if qd is None or np.any(np.abs(qd) > robot.v_max * (1 + 1e-7)):
-        return False
-    traj, _, _ = matched_approach(scenario, q, np.clip(qd, -robot.v_max, robot.v_max), T - problem.t_now)
-    return traj is not None
+    return matched_approach(scenario, q, T - problem.t_now)[0] is not None
 
 
 def judge(scenario: Any, problem: RendezvousProblem, T: float, q_f: np.ndarray, *, moving_end: bool = False,
