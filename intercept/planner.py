@@ -257,6 +257,9 @@ def _search_pieces(scenario: Scenario, window: tuple[float, float]):
         def dt_r(x, key=pc.key):
             return am.slope_on(x, key)
 
+        def dip_bound(pts, a, b, c1, c2, key=pc.key):
+            return am.dip_bound(table, key, pts, a, b, c1, c2)
+
         def edge(side, pc=pc):
             e, n, dur = am.located_edge(pc, side, table)
             x = max(e, lo) if side == "left" else min(e, hi)
@@ -286,7 +289,7 @@ def _search_pieces(scenario: Scenario, window: tuple[float, float]):
             t_r, xs, values,
             lo if start_known else None, max(lo, left_out), None if start_known else (lambda pc=pc: edge("left", pc)),
             hi if end_known else None, min(hi, right_out), None if end_known else (lambda pc=pc: edge("right", pc)),
-            tag=pc, dt_r=dt_r, memo=memo, memo_shift=t_now,
+            tag=pc, dt_r=dt_r, memo=memo, memo_shift=t_now, dip_bound=dip_bound,
         ))
     return out, table, built
 

@@ -28,6 +28,7 @@ import numpy as np
 from intercept.exceptions import InterceptError, InvalidInput
 
 from .analytic_ik import branch_name
+from .dip import AS_IS, DOWN, NEAREST, UP, dip_upper_bound
 from .hold import CATCH_RULES, target_state, target_velocity
 from .arrival_table import DIRECTIONS, ArrivalTable, Piece, TableMixin
 from .robot import Robot
@@ -38,6 +39,7 @@ SWIVEL_DIRECTIONS = ("any", "cw", "ccw")
 BRANCH_RULES = ("any", "start")
 TWO_PI = 2.0 * math.pi
 CACHE_SIZE = 4096  # arrival records kept per model (least recently used dropped)
+IK_CACHE_SIZE = 32  # points whose IK solutions are kept (curves evaluated at the same point share them)
 
 #: A curve of t_r: (branch label, base direction). Label -1: the numeric IK's one branch.
 CurveKey = tuple
@@ -114,6 +116,7 @@ class ArrivalModel(TableMixin):
         self._matched = catch == "velocity-matched"
         self.start_labels = frozenset(start_labels) if start_labels is not None else None
         self._cache: OrderedDict = OrderedDict()
+        self._ik_cache: OrderedDict = OrderedDict()  # s -> IK solutions of the last points (see _solve)
         self._lock = threading.Lock()
         self._label_hint: dict = {}  # label -> index of its solution in the IK's last answer (a guess)
         self._evals = threading.local()  # point evaluations per thread (see evaluations)
@@ -382,10 +385,22 @@ class ArrivalModel(TableMixin):
         return RobotArrival(s, self.t_now + d, d, q, swivel, "", branch_name(label), (label, direction))
 
     def _solve(self, s: float) -> list:
+        """Every IK solution at ``s``: one evaluation, counted on every call (a t_r value of one
+        curve each). The last few points' solutions are kept, so another curve at the same point
+        costs no second IK (time), though it is counted again."""
         if math.isnan(s):
             raise InvalidInput("belt coordinate s is NaN")
         self._count(1)
-        return self.backend.solve_list(s)
+        with self._lock:
+            hit = self._ik_cache.get(s)
+            if hit is not None:
+                return hit
+        sols = self.backend.solve_list(s)
+        with self._lock:
+            self._ik_cache[s] = sols
+            if len(self._ik_cache) > IK_CACHE_SIZE:
+                self._ik_cache.popitem(last=False)
+        return sols
 
     def _count(self, n: int) -> None:
         self._evals.n = getattr(self._evals, "n", 0) + n
@@ -475,16 +490,9 @@ class ArrivalModel(TableMixin):
         rec = self.arrival_on(s, key)
         if not rec.reachable:
             return None
-        self._evals.d = getattr(self._evals, "d", 0) + 1
-        import pinocchio as pin
-
-        robot = self.robot
         q = np.asarray(rec.q, dtype=float)
-        J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.tool_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        rhs = np.concatenate([self.conveyor.direction, np.zeros(3)])
-        try:
-            dq = np.linalg.solve(J, rhs) if J.shape[0] == J.shape[1] else np.linalg.lstsq(J, rhs, rcond=None)[0]
-        except np.linalg.LinAlgError:  # exactly singular: no derivative
+        dq = self.target_rate(q)
+        if dq is None:
             return None
         d = np.abs(q - self.q0)
         t = np.where(d < self._v2a, 2.0 * np.sqrt(d / self._a), d / self._v + self._v_over_a)
@@ -494,6 +502,60 @@ class ArrivalModel(TableMixin):
         dT = 1.0 / math.sqrt(self._a[j] * d[j]) if d[j] < self._v2a[j] else 1.0 / self._v[j]
         out = float(dT * math.copysign(1.0, q[j] - self.q0[j]) * dq[j])
         return out if math.isfinite(out) else None
+
+    def target_rate(self, q) -> np.ndarray | None:
+        """``dq/ds`` of the joint target along the belt at target ``q``: ``J(q)^+ [d; 0]`` (the
+        grasp pose moves along the belt direction ``d`` at constant rotation; the
+        pseudo-inverse where the arm is redundant), or None where ``J`` is exactly singular.
+        Counted in :attr:`derivatives` (one Jacobian, no IK)."""
+        import pinocchio as pin
+
+        self._evals.d = getattr(self._evals, "d", 0) + 1
+        robot = self.robot
+        q = np.asarray(q, dtype=float)
+        J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.tool_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        rhs = np.concatenate([self.conveyor.direction, np.zeros(3)])
+        try:
+            dq = np.linalg.solve(J, rhs) if J.shape[0] == J.shape[1] else np.linalg.lstsq(J, rhs, rcond=None)[0]
+        except np.linalg.LinAlgError:  # exactly singular: no derivative
+            return None
+        return dq if np.all(np.isfinite(dq)) else None
+
+    def _curve_target(self, table: ArrivalTable, key: tuple, x: float) -> np.ndarray | None:
+        """The joint target of curve ``key`` at ``x`` [m]: the table's where ``x`` is a node
+        (free), else :meth:`arrival_on`'s (cached; an IK where ``x`` is new)."""
+        i = table.node_index.get(x)
+        if i is not None:
+            row = table.targets.get(key)
+            if row is not None and np.all(np.isfinite(row[i])):
+                return row[i]
+        rec = self.arrival_on(x, key)
+        return None if rec.q is None else np.asarray(rec.q, dtype=float)
+
+    def dip_bound(self, table: ArrivalTable, key: tuple, pts, a: float, b: float, c1: float,
+                  c2: float) -> tuple[float, float, float | None] | None:
+        """``(x, U, x0)``: an upper bound ``U`` [s] of ``t_o - t_r`` on ``[a, b]`` along curve
+        ``key``, where it peaks and where the model crosses 0 before that, from the targets and belt rates at the three points ``pts``
+        around it (:func:`~intercept.models.dip.dip_upper_bound`; ``t_o(x) = c1 x + c2``), or
+        None where there is no such model (the velocity-matched rule, other timing laws, a
+        point off the curve, a singular Jacobian)."""
+        if self._matched or getattr(self.timing, "name", "") not in ("trapezoid", "ruckig"):
+            return None
+        qs, rates = [], []
+        for x in pts:
+            q = self._curve_target(table, key, float(x))
+            if q is None:
+                return None
+            r = self.target_rate(q)
+            if r is None:
+                return None
+            qs.append(q - self.q0)
+            rates.append(r)
+        jerk = self.timing.j_max if self.timing.jerk_limited else None
+        modes = np.where(self._rev, NEAREST, AS_IS)
+        if self._swivel_joint and key[1] != "none":  # the base turns one way: its travel's sign is fixed
+            modes[0] = UP if (key[1] == "ccw") == (self._sign > 0) else DOWN
+        return dip_upper_bound(pts, qs, rates, a, b, c1, c2, self.t_now, self.v0, self._v, self._a, jerk, modes)
 
     def time(self, s: float, swivel: str | None = None) -> float:
         """t_r(s) in [s] on the scenario's clock (``inf`` where unreachable)."""

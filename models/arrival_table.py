@@ -86,6 +86,7 @@ class ArrivalTable:
 
     def __post_init__(self):
         self.s_list = self.s.tolist()
+        self.node_index = {x: i for i, x in enumerate(self.s_list)}
         self.duration_lists = {k: v.tolist() for k, v in self.durations.items()}
 
     @property

@@ -53,11 +53,12 @@ def _quadratic_root(pts, lo: float, hi: float) -> Optional[float]:
 
 
 def run_newton_search(ev: Evaluator, lo: float, hi: float, tol: float, max_iter: int, xtol: float,
-                      hints: Sequence[tuple] = ()) -> SearchResult:
+                      hints: Sequence[tuple] = (), first: Optional[float] = None) -> SearchResult:
     """The safeguarded Newton loop on ``[lo, hi]`` (see the module docstring). ``hints``:
     further known points ``(x, t_r(x))`` of the same curve near the bracket (the table's
     neighbouring nodes): the first step is the root of the parabola through the bracket's ends
-    and the nearest of them, free information, instead of the chord's."""
+    and the nearest of them, free information, instead of the chord's. ``first``: the caller's
+    estimate of the crossing (a model of the curve), tried first where it lies in the bracket."""
     start, d_start = len(ev.calls), ev.derivatives
     g_lo, g_hi = ev.g(lo), ev.g(hi)
     iterations = 0
@@ -87,6 +88,8 @@ def run_newton_search(ev: Evaluator, lo: float, hi: float, tol: float, max_iter:
             q = _quadratic_root([(lo, g_lo), (hi, g_hi), (near[0][1], near[0][2])], lo, hi)
             if q is not None:
                 x = q
+    if first is not None and lo < first < hi:
+        x = first
     step_old = step = hi - lo  # |last step| and |the one before|, for the safeguard
     widths = [hi - lo]  # bracket widths, for the second safeguard
     seen = [(lo, g_lo), (hi, g_hi)]  # evaluated points in order, for Muller's step

@@ -54,6 +54,9 @@ class Piece:
             instead of a pass over the nodes (:func:`_outlook`; same decisions up to rounding).
         memo_shift: how much ``values`` exceed the values the memo was made for (a start time
             added to tabulated durations), so one memo serves every start time.
+        dip_bound: the curve's bound of ``t_o - t_r`` between known points, ``(three points,
+            a, b, c1, c2) -> (x, bound, dip start or None)`` or None (see
+            :func:`~intercept.search.tabulated.first_crossing_tabulated`).
     """
 
     t_r: Callable[[float], float]
@@ -70,6 +73,7 @@ class Piece:
     dt_r: Optional[Callable[[float], Optional[float]]] = None
     memo: Optional[dict] = None
     memo_shift: float = 0.0
+    dip_bound: Optional[Callable] = None
 
 
 @dataclass(frozen=True)
@@ -231,7 +235,8 @@ def earliest_on_pieces(pieces: Sequence[Piece], c1: float, c2: float, *, tol: fl
         nonlocal spent
         if len(xs) < 2 or not xs[-1] > xs[0]:
             return None
-        res = first_crossing_tabulated(p.t_r, c1, c2, xs, values, tol=tol, method=method, dt_r=p.dt_r)
+        res = first_crossing_tabulated(p.t_r, c1, c2, xs, values, tol=tol, method=method, dt_r=p.dt_r,
+                                       dip_bound=p.dip_bound)
         spent += res.evaluations
         searched.append((xs[0], xs[-1]))
         iterates.extend(res.iterates)

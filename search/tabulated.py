@@ -116,10 +116,51 @@ def _max_g(ev: Evaluator, a: float, b: float, xtol: float):
     return (max(x for x in probes if x < p), p), p
 
 
+# (three points around a span, a, b, c1, c2) -> (x, upper bound of g on [a, b], dip start or None)
+DipBound = Callable[[Tuple[float, float, float], float, float, float, float],
+                    Optional[Tuple[float, float, Optional[float]]]]
+
+
+def _dip(ev: Evaluator, pts: List[float], lo_k: int, hi_k: int, xtol: float, dip_bound: Optional[DipBound]):
+    """An admissible point between ``pts[lo_k]`` and ``pts[hi_k]`` (g < 0 at every known point
+    there), as :func:`_max_g` returns it. With ``dip_bound`` (the caller's model of the curve:
+    ``(three points around the span, a, b, c1, c2) -> (x, upper bound of g on [a, b], the
+    model's first crossing or None)`` or None), a bound below 0 rules the dip out with no evaluation, and a bound above 0 names the
+    point to try first; the golden-section search runs only where the model has no answer or
+    its point is not admissible. Returns ``(bracket, x, start)``: ``start`` the model's
+    estimate of where the dip begins (for the search phase's first step), or None."""
+    a, b = pts[lo_k], pts[hi_k]
+    if dip_bound is not None:
+        extra: List[float] = []
+        if hi_k - lo_k == 2:
+            trio: Optional[Tuple[float, float, float]] = (a, pts[lo_k + 1], b)
+        elif hi_k - lo_k == 1 and lo_k >= 1:
+            trio = (pts[lo_k - 1], a, b)
+        elif hi_k - lo_k == 1 and hi_k + 1 < len(pts):
+            trio = (a, b, pts[hi_k + 1])
+        elif hi_k - lo_k == 1:  # a piece of two points: its midpoint is the third
+            m = 0.5 * (a + b)
+            if ev.g(m) >= 0.0:
+                return (a, m), m, None
+            trio, extra = (a, m, b), [m]
+        else:
+            trio = None
+        est = dip_bound(trio, a, b, ev.c1, ev.c2) if trio is not None else None
+        if est is not None:
+            x, top, start = est
+            if top < 0.0:
+                return None, x, None
+            if a < x < b and ev.g(x) >= 0.0:
+                left = max(p for p in pts[lo_k:hi_k + 1] + extra if p < x)
+                return (left, x), x, start
+    return _max_g(ev, a, b, xtol) + (None,)
+
+
 def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float, xs: Sequence[float],
                              values: Sequence[Optional[float]], *, tol: float = 1e-4,
                              method: str = "improved", valley_xtol: float = 1e-7,
-                             max_iter: int = 200, dt_r: Optional[Callable[[float], Optional[float]]] = None) -> CrossingResult:
+                             max_iter: int = 200, dt_r: Optional[Callable[[float], Optional[float]]] = None,
+                             dip_bound: Optional[DipBound] = None) -> CrossingResult:
     """Earliest x in ``[xs[0], xs[-1]]`` with ``g(x) = c1 x + c2 - t_r(x) >= 0``.
 
     Args:
@@ -132,6 +173,9 @@ def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float
             4.2) or ``"bisection"`` (Algorithm 4.1).
         valley_xtol: resolution [m] of the search for a sub-grid admissible dip.
         dt_r: derivative of ``t_r`` x [m] -> [s/m] (or None where unknown), for ``"newton"``.
+        dip_bound: the caller's bound of ``g`` between known points (see :func:`_dip`), used
+            by every method to rule out or locate a dip narrower than the grid; None: the
+            golden-section search alone.
 
     Returns:
         A :class:`CrossingResult`: kind ``"waiting"`` (admissible at ``xs[0]``), ``"crossing"``
@@ -177,13 +221,14 @@ def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float
         pre = [i for i in known if i <= prev]
         if len(pre) >= 3:
             gp = [ev.g(xs[i]) for i in pre]
-            for lo_k, hi_k in dip_cells([xs[i] for i in pre], gp, [ev.t_r(xs[i]) for i in pre]):
+            xp = [xs[i] for i in pre]
+            for lo_k, hi_k in dip_cells(xp, gp, [ev.t_r(xs[i]) for i in pre]):
                 if pre[hi_k] >= prev:
                     continue  # next to the bracket: its search finds the first crossing anyway
-                bracket, m = _max_g(ev, xs[pre[lo_k]], xs[pre[hi_k]], valley_xtol)
+                bracket, m, start = _dip(ev, xp, lo_k, hi_k, valley_xtol, dip_bound)
                 if bracket is not None:
                     n_bracket = len(ev.calls)
-                    search = search_phase(ev, bracket[0], bracket[1], tolf, n, _XTOL, method)
+                    search = search_phase(ev, bracket[0], bracket[1], tolf, n, _XTOL, method, first=start)
                     return result("crossing", search.root, search.status, bracket, n_bracket, search, split=m)
         bracket = (xs[prev], xs[first])
         n_bracket = len(ev.calls)
@@ -195,13 +240,13 @@ def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float
     gk = [ev.g(xs[i]) for i in known]
     n_bracket = len(ev.calls)
     m = None
-    for lo_k, hi_k in dip_cells([xs[i] for i in known], gk, [ev.t_r(xs[i]) for i in known]):
-        a, b = xs[known[lo_k]], xs[known[hi_k]]
-        bracket, m = _max_g(ev, a, b, valley_xtol)
+    xk = [xs[i] for i in known]
+    for lo_k, hi_k in dip_cells(xk, gk, [ev.t_r(xs[i]) for i in known]):
+        bracket, m, start = _dip(ev, xk, lo_k, hi_k, valley_xtol, dip_bound)
         n_bracket = len(ev.calls)
         if bracket is None:
             continue
-        search = search_phase(ev, bracket[0], bracket[1], tolf, n, _XTOL, method)
+        search = search_phase(ev, bracket[0], bracket[1], tolf, n, _XTOL, method, first=start)
         return result("crossing", search.root, search.status, bracket, n_bracket, search, split=m)
     return result("none", None, SearchStatus.NO_SIGN_CHANGE, None, n_bracket, split=m)
 
