@@ -282,8 +282,9 @@ class Scenario:
     def replace(self, **changes) -> "Scenario":
         """A copy with some constructor arguments changed (``timing="ruckig"``, ``swivel="cw"``,
         ``obj=ConveyedObject(...)`` for the next object: the arrival table and exact edges are
-        shared, so it plans in a fraction of the first plan's time; ``object=`` is accepted too,
-        as the JSON key is called)."""
+        shared, so it plans in a fraction of the first plan's time, and where only the object
+        changes the arrival model too, with the t_r values it has computed; ``object=`` is
+        accepted too, as the JSON key is called)."""
         if "object" in changes:
             if "obj" in changes:
                 raise InvalidInput("Scenario.replace: give obj= or object=, not both")
@@ -300,6 +301,9 @@ class Scenario:
         new = Scenario(**args)
         if new.robot is self.robot and new.conveyor is self.conveyor and np.array_equal(new.q0, self.q0):
             new._shared = self._shared  # IK back end and tables: built once, shared
+            if self._arrival is not None and "obj" in changes and set(changes) <= {"obj", "name", "description"}:
+                # the next object: t_r does not depend on it, so one arrival model and its cache
+                new._arrival = self._arrival
         return new
 
     # ------------------------------------------------------------------ models

@@ -103,16 +103,16 @@ class PiecesResult:
     phases: Tuple[str, ...] = ()
 
 
-def _dip_thresholds(xs: List[float], v: List[float], h: List[float]) -> List[Tuple[float, int]]:
+def _dip_entries(xs: List[float], v: List[float], h: List[float]) -> List[Tuple[float, int, int]]:
     """:func:`~intercept.search.tabulated.dip_cells` as thresholds on ``c2``: with
     ``g = h + c2`` (``h = c1 x - t_r``) below 0 at every node, each sign of a dip holds exactly
     when ``c2`` reaches its threshold (the signs' positions and slopes do not depend on ``c2``).
-    Returns ``(threshold, first index of its cell)`` pairs."""
+    Returns ``(threshold, first index, last index of its cells)`` triples."""
     n = len(xs)
-    out: List[Tuple[float, int]] = []
+    out: List[Tuple[float, int, int]] = []
     for best in (max(range(n), key=lambda k: h[k]), min(range(n), key=lambda k: v[k])):
         nb = [abs(h[best] - h[k]) for k in (best - 1, best + 1) if 0 <= k < n]
-        out.append((-(h[best] + 1.5 * (max(nb) if nb else math.inf)), max(best - 1, 0)))
+        out.append((-(h[best] + 1.5 * (max(nb) if nb else math.inf)), max(best - 1, 0), min(best + 1, n - 1)))
     slope = [(h[k + 1] - h[k]) / (xs[k + 1] - xs[k]) for k in range(n - 1)]
     for i in range(n - 1):
         sl = slope[i - 1] if i >= 1 else None
@@ -122,14 +122,36 @@ def _dip_thresholds(xs: List[float], v: List[float], h: List[float]) -> List[Tup
             if sl > 0.0 > sr:
                 x = (h[i + 1] - h[i] + sl * xs[i] - sr * xs[i + 1]) / (sl - sr)
                 if xs[i] < x < xs[i + 1]:
-                    out.append((-(h[i] + sl * (x - xs[i])), i))
+                    out.append((-(h[i] + sl * (x - xs[i])), i, i + 1))
         elif sl is not None:
             if sl > 0.0:
-                out.append((-(h[i] + sl * w), i))
+                out.append((-(h[i] + sl * w), i, i + 1))
         elif sr is not None:
             if sr < 0.0:
-                out.append((-(h[i + 1] - sr * w), i))
+                out.append((-(h[i + 1] - sr * w), i, i + 1))
     return out
+
+
+def _dip_thresholds(xs: List[float], v: List[float], h: List[float]) -> List[Tuple[float, int]]:
+    """``(threshold, first index of its cell)`` pairs of :func:`_dip_entries`."""
+    return [(t, i) for t, i, _ in _dip_entries(xs, v, h)]
+
+
+def _prefix_dips(p: Piece, c1: float, c2: float, k: int) -> Optional[List[Tuple[int, int]]]:
+    """``dip_cells`` of the piece's first ``k`` tabulated points for the line ``(c1, c2)``
+    (g below 0 at all of them), from thresholds kept in the piece's memo per ``k`` (None
+    without a memo)."""
+    m = _memo_for(p, c1) if p.memo is not None else None
+    if m is None:
+        return None
+    prefixes = p.memo.setdefault(("prefix dips", c1), {})
+    entries = prefixes.get(k)
+    if entries is None:
+        h = m[0]
+        xs, v = list(p.xs[:k]), [t - p.memo_shift for t in p.values[:k]]
+        entries = prefixes[k] = _dip_entries(xs, v, h[:k]) if k >= 1 else []
+    c2m = c2 - p.memo_shift
+    return sorted({(i, j) for t, i, j in entries if t <= c2m})
 
 
 def _memo_for(p: Piece, c1: float):
@@ -166,9 +188,12 @@ def _outlook(p: Piece, c1: float, c2: float):
             return (lb0, True, end_cell)
         first_ok = bisect.bisect_left(prefix_max, -c2m)
         if first_ok < len(xs):
-            if first_ok < 3:
-                return (xs[first_ok - 1], False, end_cell)
-            # a dip before the first admissible node: the full pass below
+            lb = xs[first_ok - 1]
+            if first_ok >= 3:  # an admissible dip at t_r's valley before the first admissible node?
+                dips = _prefix_dips(p, c1, c2, first_ok)
+                if dips and dips[0][1] < first_ok - 1:
+                    lb = xs[dips[0][0]] if dips[0][0] > 0 else lb0
+            return (lb, False, end_cell)
         else:
             k = bisect.bisect_right(thresholds, c2m)
             if k > 0:
@@ -235,8 +260,10 @@ def earliest_on_pieces(pieces: Sequence[Piece], c1: float, c2: float, *, tol: fl
         nonlocal spent
         if len(xs) < 2 or not xs[-1] > xs[0]:
             return None
+        # the dip cells of the piece's own nodes, from its memo (the same as dip_cells would give)
+        dips = (lambda k: _prefix_dips(p, c1, c2, k)) if p.memo is not None and xs == list(p.xs) else None
         res = first_crossing_tabulated(p.t_r, c1, c2, xs, values, tol=tol, method=method, dt_r=p.dt_r,
-                                       dip_bound=p.dip_bound)
+                                       dip_bound=p.dip_bound, dips=dips)
         spent += res.evaluations
         searched.append((xs[0], xs[-1]))
         iterates.extend(res.iterates)

@@ -160,7 +160,8 @@ def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float
                              values: Sequence[Optional[float]], *, tol: float = 1e-4,
                              method: str = "improved", valley_xtol: float = 1e-7,
                              max_iter: int = 200, dt_r: Optional[Callable[[float], Optional[float]]] = None,
-                             dip_bound: Optional[DipBound] = None) -> CrossingResult:
+                             dip_bound: Optional[DipBound] = None,
+                             dips: Optional[Callable[[int], Optional[List[Tuple[int, int]]]]] = None) -> CrossingResult:
     """Earliest x in ``[xs[0], xs[-1]]`` with ``g(x) = c1 x + c2 - t_r(x) >= 0``.
 
     Args:
@@ -176,6 +177,9 @@ def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float
         dip_bound: the caller's bound of ``g`` between known points (see :func:`_dip`), used
             by every method to rule out or locate a dip narrower than the grid; None: the
             golden-section search alone.
+        dips: the caller's :func:`dip_cells` of the first ``k`` points of ``xs`` (all with
+            known values below ``t_o``), ``k -> cells`` or None where it has none (a memo kept
+            across objects); None: computed here.
 
     Returns:
         A :class:`CrossingResult`: kind ``"waiting"`` (admissible at ``xs[0]``), ``"crossing"``
@@ -220,9 +224,11 @@ def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float
         # first admissible node can only lie at the valley; look there first.
         pre = [i for i in known if i <= prev]
         if len(pre) >= 3:
-            gp = [ev.g(xs[i]) for i in pre]
             xp = [xs[i] for i in pre]
-            for lo_k, hi_k in dip_cells(xp, gp, [ev.t_r(xs[i]) for i in pre]):
+            cells = dips(len(pre)) if dips is not None and pre[-1] == len(pre) - 1 else None
+            if cells is None:
+                cells = dip_cells(xp, [ev.g(xs[i]) for i in pre], [ev.t_r(xs[i]) for i in pre])
+            for lo_k, hi_k in cells:
                 if pre[hi_k] >= prev:
                     continue  # next to the bracket: its search finds the first crossing anyway
                 bracket, m, start = _dip(ev, xp, lo_k, hi_k, valley_xtol, dip_bound)
@@ -241,7 +247,10 @@ def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float
     n_bracket = len(ev.calls)
     m = None
     xk = [xs[i] for i in known]
-    for lo_k, hi_k in dip_cells(xk, gk, [ev.t_r(xs[i]) for i in known]):
+    cells = dips(len(known)) if dips is not None and known[-1] == len(known) - 1 else None
+    if cells is None:
+        cells = dip_cells(xk, gk, [ev.t_r(xs[i]) for i in known])
+    for lo_k, hi_k in cells:
         bracket, m, start = _dip(ev, xk, lo_k, hi_k, valley_xtol, dip_bound)
         n_bracket = len(ev.calls)
         if bracket is None:
