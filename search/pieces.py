@@ -147,14 +147,35 @@ def _prefix_dips(p: Piece, c1: float, c2: float, k: int) -> Optional[List[Tuple[
     prefixes = p.memo.setdefault(("prefix dips", c1), {})
     entries = prefixes.get(k)
     if entries is None:
-        h = m[0]
+        h = m.h
         xs, v = list(p.xs[:k]), [t - p.memo_shift for t in p.values[:k]]
         entries = prefixes[k] = _dip_entries(xs, v, h[:k]) if k >= 1 else []
     c2m = c2 - p.memo_shift
     return sorted({(i, j) for t, i, j in entries if t <= c2m})
 
 
-def _memo_for(p: Piece, c1: float):
+class _Memo:
+    """A piece's outlook data for one slope ``c1``: ``h = c1 x - t_r`` at its nodes (durations
+    without the start time), its prefix maxima, and (computed when first needed: a plan with
+    no admissible node on the piece) the dip signs as sorted thresholds on ``c2``."""
+
+    __slots__ = ("xs", "v", "h", "prefix_max", "_thresholds")
+
+    def __init__(self, xs: List[float], v: List[float], c1: float):
+        self.xs, self.v = xs, v
+        self.h = [c1 * x - t for x, t in zip(xs, v)]
+        self.prefix_max = list(itertools.accumulate(self.h, max))
+        self._thresholds = None
+
+    def thresholds(self) -> Tuple[List[float], List[int]]:
+        """(sorted thresholds, the earliest cell start among the first k of them)."""
+        if self._thresholds is None:
+            th = sorted(_dip_thresholds(self.xs, self.v, self.h))
+            self._thresholds = ([t for t, _ in th], list(itertools.accumulate((i for _, i in th), min)))
+        return self._thresholds
+
+
+def _memo_for(p: Piece, c1: float) -> Optional[_Memo]:
     """The piece's outlook data for slope ``c1`` (kept in ``p.memo``), or None if its
     tabulated values are not all finite."""
     hit = p.memo.get(c1)
@@ -163,10 +184,7 @@ def _memo_for(p: Piece, c1: float):
         if not all(math.isfinite(t) for t in v):
             hit = p.memo[c1] = False
         else:
-            h = [c1 * x - t for x, t in zip(xs, v)]
-            prefix_max = list(itertools.accumulate(h, max))
-            th = sorted(_dip_thresholds(xs, v, h))
-            hit = p.memo[c1] = (h, prefix_max, [t for t, _ in th], list(itertools.accumulate((i for _, i in th), min)))
+            hit = p.memo[c1] = _Memo(xs, v, c1)
     return hit or None
 
 
@@ -180,7 +198,7 @@ def _outlook(p: Piece, c1: float, c2: float):
         return (p.start_bound if p.start is None else p.start, True, True)
     m = _memo_for(p, c1) if p.memo is not None else None
     if m is not None:
-        h, prefix_max, thresholds, first_cells = m
+        h, prefix_max = m.h, m.prefix_max
         c2m = c2 - p.memo_shift  # the memo's g is h + c2m for values without the shift
         lb0 = p.start_bound if p.start is None else p.start
         end_cell = p.end != xs[-1] and (len(xs) == 1 or h[-1] >= h[-2])
@@ -195,6 +213,7 @@ def _outlook(p: Piece, c1: float, c2: float):
                     lb = xs[dips[0][0]] if dips[0][0] > 0 else lb0
             return (lb, False, end_cell)
         else:
+            thresholds, first_cells = m.thresholds()
             k = bisect.bisect_right(thresholds, c2m)
             if k > 0:
                 i0 = first_cells[k - 1]
