@@ -469,8 +469,9 @@ class ArrivalModel(TableMixin):
 
     @property
     def derivatives(self) -> int:
-        """Derivatives dt_r/ds computed by this thread so far (see :meth:`slope_on`); each
-        reuses the IK of its point (one Jacobian, no IK), counted apart from :attr:`evaluations`."""
+        """Jacobians computed by this thread so far for derivatives along the belt: dt_r/ds
+        (:meth:`slope_on`) and the belt rates of the curve model (:meth:`target_rate`); each
+        uses a known target (one Jacobian, no IK), counted apart from :attr:`evaluations`."""
         return getattr(self._evals, "d", 0)
 
     def slope_on(self, s: float, key: tuple) -> float | None:
