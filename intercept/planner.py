@@ -117,16 +117,46 @@ def _no_solution(method, t0, window, message, evaluations=0, iterations=0, detai
 HOLD_CACHE = 512
 
 
-def _tabulated(table, pc, a: int, b: int, t_now: float) -> tuple[list, list, dict]:
+def _tabulated(table, pc, a: int, b: int, t_now: float, kept: dict) -> tuple[list, list, dict]:
     """Nodes ``a:b`` of piece ``pc`` as search data: belt coordinates, t_r values at ``t_now``
     and the search's memo for the durations there (kept in the table, shared by every object
-    and start time: one entry per piece and first node in the window, so bounded)."""
+    and start time: one entry per piece and first node in the window, so bounded); the values
+    at ``t_now`` kept in ``kept`` (the arrival model's memo: one start time)."""
     ck = ("tabulated", pc.key, pc.first, pc.last, a, b)
+    out = kept.get(ck)
+    if out is not None:
+        return out
     hit = table.located.get(ck)
     if hit is None:
         hit = table.located[ck] = (table.s_list[a:b], table.duration_lists[pc.key][a:b], {})
     xs, d, memo = hit
-    return xs, [t_now + v for v in d], memo
+    out = (xs, [t_now + v for v in d], memo)
+    if len(kept) < 4096:  # bounded like the table's entries (pieces x first nodes in the window)
+        kept[ck] = out
+    return out
+
+
+def _curve_functions(am, table) -> dict:
+    """Per curve of ``table``: its ``t_r``, ``dt_r`` and dip-bound callables for the search
+    (made once per arrival model and table, kept in the model's memo)."""
+    ck = ("curve functions", id(table))
+    hit = am.memo.get(ck)
+    if hit is not None and hit[0] is table:
+        return hit[1]
+    fns = {}
+    for key in {pc.key for pc in table.pieces}:
+        def t_r(x, key=key):
+            return am.arrival_on(x, key).time
+
+        def dt_r(x, key=key):
+            return am.slope_on(x, key)
+
+        def dip_bound(pts, a, b, c1, c2, key=key):
+            return am.dip_bound(table, key, pts, a, b, c1, c2)
+
+        fns[key] = (t_r, dt_r, dip_bound)
+    am.memo[ck] = (table, fns)
+    return fns
 
 
 def _intersect(a: list, b: list) -> list:
@@ -219,7 +249,7 @@ def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, d
             out.append(SearchPiece(t_r, [], [], u, u, None, w, w, None, probe=probe, tag=pc, dt_r=dt_r))
             continue
         i, j = bisect.bisect_right(sn, u, pc.first, pc.last + 1), bisect.bisect_left(sn, w, pc.first, pc.last + 1)
-        xs, values, memo = _tabulated(table, pc, i, j, t_now)
+        xs, values, memo = _tabulated(table, pc, i, j, t_now, am.memo)
         out.append(SearchPiece(t_r, xs, values, u, u, None, w, w, None, tag=pc, dt_r=dt_r, memo=memo, memo_shift=t_now))
     return out
 
@@ -250,15 +280,9 @@ def _search_pieces(scenario: Scenario, window: tuple[float, float]):
     i_lo, i_hi = bisect.bisect_left(sn, lo), bisect.bisect_right(sn, hi)  # nodes within the window
     # A hold of grasp_hold seconds follows the belt from the catch (see _hold_pieces).
     travel = scenario.conveyor.speed * scenario.grasp_hold
+    fns = _curve_functions(am, table)
     for pc in table.pieces:
-        def t_r(x, key=pc.key):
-            return am.arrival_on(x, key).time
-
-        def dt_r(x, key=pc.key):
-            return am.slope_on(x, key)
-
-        def dip_bound(pts, a, b, c1, c2, key=pc.key):
-            return am.dip_bound(table, key, pts, a, b, c1, c2)
+        t_r, dt_r, dip_bound = fns[pc.key]
 
         def edge(side, pc=pc):
             e, n, dur = am.located_edge(pc, side, table)
@@ -284,7 +308,7 @@ def _search_pieces(scenario: Scenario, window: tuple[float, float]):
         if travel > 0.0:
             out.extend(_hold_pieces(scenario, am, table, pc, lo, hi, t_r, dt_r))
             continue
-        xs, values, memo = _tabulated(table, pc, a, b, t_now)
+        xs, values, memo = _tabulated(table, pc, a, b, t_now, am.memo)
         out.append(SearchPiece(
             t_r, xs, values,
             lo if start_known else None, max(lo, left_out), None if start_known else (lambda pc=pc: edge("left", pc)),

@@ -117,6 +117,8 @@ class ArrivalModel(TableMixin):
         self.start_labels = frozenset(start_labels) if start_labels is not None else None
         self._cache: OrderedDict = OrderedDict()
         self._ik_cache: OrderedDict = OrderedDict()  # s -> IK solutions of the last points (see _solve)
+        #: for callers: data derived from this model (its start time, rules), kept as long as it
+        self.memo: dict = {}
         self._lock = threading.Lock()
         self._label_hint: dict = {}  # label -> index of its solution in the IK's last answer (a guess)
         self._evals = threading.local()  # point evaluations per thread (see evaluations)
