@@ -41,15 +41,18 @@ TARGETS = {"endpoint": 4000, "trajectory": 25000}
 
 
 def fk_unit(robot) -> float:
-    """CPU time [s] of one framesForwardKinematics call on ``robot`` (median of 5 batches)."""
+    """CPU time [s] of one framesForwardKinematics call on ``robot`` (median of 5 batches), this
+    thread's only: once the ipopt plugin is loaded, the OpenBLAS bundled with CasADi spins a
+    worker thread for a while, whose CPU ``process_time`` would add to the unit (0.5-0.7 us
+    instead of 0.35 here), flattering the row measured first."""
     model, data = robot.model, robot.model.createData()
     q = pin.neutral(model)
     ts = []
     for _ in range(5):
-        t0 = time.process_time()
+        t0 = time.thread_time()
         for _ in range(2000):
             pin.framesForwardKinematics(model, data, q)
-        ts.append((time.process_time() - t0) / 2000)
+        ts.append((time.thread_time() - t0) / 2000)
     return statistics.median(ts)
 
 

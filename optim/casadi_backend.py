@@ -9,6 +9,7 @@ import sys
 import tempfile
 import threading
 import time
+import weakref
 
 import numpy as np
 
@@ -19,6 +20,11 @@ __all__ = ["CasadiNlpsolBackend", "Built", "guarded"]
 
 
 _SHOW_BYTES = 2000  # captured solver output shown on stderr (CasADi dumps whole QPs when OSQP fails)
+
+try:  # the C function behind signal.signal, which converts both handlers to enums (~7 us a pair of calls)
+    from _signal import signal as _set_handler
+except ImportError:  # pragma: no cover - other interpreters
+    _set_handler = signal.signal
 
 
 class _Capture:
@@ -55,7 +61,8 @@ class _Capture:
                     self.flush_c()
                     if self.file is None:
                         self.file = tempfile.TemporaryFile()
-                    self.file.truncate(0)
+                    if os.fstat(self.file.fileno()).st_size:  # truncating costs ~10 us even when empty
+                        self.file.truncate(0)
                     saved = os.dup(1)
                     try:
                         os.dup2(self.file.fileno(), 1)
@@ -83,23 +90,27 @@ class _Capture:
         except OSError:
             return 0
 
-    def end(self, since: int) -> bool:
+    def end(self, since: int, quiet: bool = False) -> bool:
         """Leave the capture; the last user restores fd 1 and copies (at most ``_SHOW_BYTES`` of)
-        the captured text to stderr. True if a solver printed, while this user was in, that it
-        was interrupted (OSQP's own SIGINT listener consumes the signal and says so)."""
+        the captured text to stderr, unless the solve was interrupted (``quiet``, or a solver
+        saying so: after a Ctrl-C the user wants the prompt back, not a failing QP's inputs).
+        True if a solver printed, while this user was in, that it was interrupted (OSQP's own
+        SIGINT listener consumes the signal and says so)."""
         with self.lock:
             interrupted = False
             if self.saved is not None:
                 self.flush_c()
+                size = self._size()
                 try:  # pread: the file offset is shared with fd 1, which other threads may still write
-                    new = os.pread(self.file.fileno(), max(self._size() - since, 0), since)
+                    new = os.pread(self.file.fileno(), size - since, since) if size > since else b""
                 except OSError:
                     new = b""
                 interrupted = b"interrupted" in new.lower()
             self.users -= 1
             if self.users == 0 and self.saved is not None:
+                size = self._size()
                 try:
-                    text = os.pread(self.file.fileno(), self._size(), 0)
+                    text = os.pread(self.file.fileno(), size, 0) if size else b""
                 except OSError:
                     text = b""
                 try:
@@ -113,7 +124,7 @@ class _Capture:
                     finally:
                         os.close(self.saved_err)
                         self.saved_err = None
-                if text:
+                if text and not (quiet or interrupted or b"interrupted" in text.lower()):
                     shown = text if len(text) <= _SHOW_BYTES else (
                         text[:_SHOW_BYTES] + f"\n... ({len(text) - _SHOW_BYTES} more bytes of solver output)\n".encode())
                     try:
@@ -174,7 +185,7 @@ def guarded():
     main = threading.current_thread() is threading.main_thread()
     if main:
         try:
-            previous = signal.signal(signal.SIGINT, guard.handler)
+            previous = _set_handler(signal.SIGINT, guard.handler)
         except ValueError:  # not the main interpreter
             main = False
     since = None
@@ -188,9 +199,9 @@ def guarded():
             raise
     finally:
         guard.in_call = False
-        printed = _capture.end(since) if since is not None else False
+        printed = _capture.end(since, quiet=guard.hit) if since is not None else False
         if main:
-            signal.signal(signal.SIGINT, previous)
+            _set_handler(signal.SIGINT, previous)
     if printed:
         if main:
             raise KeyboardInterrupt
@@ -199,6 +210,71 @@ def guarded():
         _thread.interrupt_main()
     if guard.hit:
         raise KeyboardInterrupt
+
+
+class _BufferedCall:
+    """One ``nlpsol`` called through a CasADi ``FunctionBuffer``: numpy arrays bound once as its
+    inputs ``x0, p, lbx, ubx, lbg, ubg`` and outputs ``x, f, g``, filled and read in place.
+
+    The keyword call ``solver(x0=..., ...)`` converts six numpy arrays to ``DM`` and builds a
+    dict of six ``DM`` results, three of which are converted back: ~70 us per solve, half of a
+    fatrop solve of the endpoint NLP. The buffer evaluates the same function (its own memory
+    object, used by one solve at a time: :attr:`lock`), leaves the multiplier inputs at their
+    default 0 and does not compute the multiplier outputs nobody reads; the answers are the
+    same to the last bit. Inputs of another size than the solver's are not handled here
+    (``fits`` is False): the keyword call reports them.
+    """
+
+    INPUTS = ("x0", "p", "lbx", "ubx", "lbg", "ubg")
+    OUTPUTS = ("x", "f", "g")
+
+    def __init__(self, solver):
+        self.buffer, self.evaluate = solver.buffer()
+        self.args = {k: np.zeros(int(solver.nnz_in(k))) for k in self.INPUTS}
+        self.res = {k: np.zeros(int(solver.nnz_out(k))) for k in self.OUTPUTS}
+        for k, a in self.args.items():
+            self.buffer.set_arg(int(solver.index_in(k)), memoryview(a))
+        for k, a in self.res.items():
+            self.buffer.set_res(int(solver.index_out(k)), memoryview(a))
+        self.lock = threading.Lock()
+
+    def fits(self, values: dict) -> bool:
+        """True if every input in ``values`` is a vector of the solver's input size."""
+        for k, a in self.args.items():
+            if np.shape(values[k]) != a.shape:
+                return False
+        return True
+
+    def __call__(self, values: dict) -> dict:
+        """Solve with the inputs ``values`` (arrays of the solver's sizes): the outputs "x",
+        "f", "g" as new numpy arrays. Raises what the solver raises (RuntimeError)."""
+        for k, a in self.args.items():
+            a[...] = values[k]
+        self.evaluate()
+        return {k: a.copy() for k, a in self.res.items()}
+
+    def stats(self) -> dict:
+        """The stats of the last solve (as ``solver.stats()`` after a keyword call)."""
+        return self.buffer.stats()
+
+
+_buffered: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()  # solver -> _BufferedCall
+_buffered_lock = threading.Lock()
+
+
+def _buffered_call(solver) -> _BufferedCall | None:
+    """The buffered call of ``solver``, made on its first use (None: this CasADi has no
+    ``Function.buffer``, or ``solver`` is not a CasADi Function)."""
+    with _buffered_lock:
+        try:
+            call = _buffered.get(solver)
+        except TypeError:  # not weakly referenceable
+            return None
+        if call is None:
+            if not hasattr(solver, "buffer"):
+                return None
+            call = _buffered[solver] = _BufferedCall(solver)
+        return call
 
 
 class Built:
@@ -257,18 +333,33 @@ class CasadiNlpsolBackend:
     def run(self, solver, inst: NLPInstance, x0: np.ndarray | None = None) -> tuple[dict | None, dict, str]:
         """One guarded call of ``solver``: ``(result with numpy "x", "f", "g", or None; stats;
         error message)``. Raises KeyboardInterrupt if the call was interrupted."""
-        with guarded() as guard:
-            try:
-                with guard.solving():
-                    res = solver(x0=inst.x0 if x0 is None else x0, p=inst.p, lbx=inst.lbx, ubx=inst.ubx, lbg=inst.lbg, ubg=inst.ubg)
-            except RuntimeError as exc:  # a plugin raising on e.g. a NaN evaluation
-                return None, {}, str(exc)
-            try:
-                stats = solver.stats()
-            except RuntimeError as exc:  # seen with sqpmethod + eigen-clip
-                stats = {"return_status": f"no stats: {exc}"}
-            # converted inside the guard: a Ctrl-C here is recorded, raised when the guard closes
-            out = {k: np.array(res[k], dtype=float).ravel() for k in ("x", "f", "g")}
+        values = {"x0": inst.x0 if x0 is None else x0, "p": inst.p, "lbx": inst.lbx, "ubx": inst.ubx,
+                  "lbg": inst.lbg, "ubg": inst.ubg}
+        call = _buffered_call(solver)
+        if call is not None and call.fits(values):
+            with call.lock, guarded() as guard:
+                try:
+                    with guard.solving():
+                        out = call(values)
+                except RuntimeError as exc:  # a plugin raising on e.g. a NaN evaluation
+                    return None, {}, str(exc)
+                try:
+                    stats = call.stats()
+                except RuntimeError as exc:  # seen with sqpmethod + eigen-clip
+                    stats = {"return_status": f"no stats: {exc}"}
+        else:
+            with guarded() as guard:
+                try:
+                    with guard.solving():
+                        res = solver(**values)
+                except RuntimeError as exc:  # a plugin raising on e.g. a NaN evaluation
+                    return None, {}, str(exc)
+                try:
+                    stats = solver.stats()
+                except RuntimeError as exc:  # seen with sqpmethod + eigen-clip
+                    stats = {"return_status": f"no stats: {exc}"}
+                # converted inside the guard: a Ctrl-C here is recorded, raised when the guard closes
+                out = {k: np.array(res[k], dtype=float).ravel() for k in ("x", "f", "g")}
         if "interrupt" in str(stats.get("return_status", "")).lower() or stats.get("return_status") == "User_Requested_Stop":
             raise KeyboardInterrupt
         return out, stats, ""

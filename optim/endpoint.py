@@ -59,10 +59,13 @@ def build_endpoint(robot) -> TranscribedNLP:
     n_flags = 0 if flag_rows is None else 3
     equality = np.concatenate([np.ones(6, bool), np.zeros(1 + 2 * n + n_flags, bool)])
 
+    # the constraint bounds of every instance, but for the branch flags' (set per solve)
+    inf_n = np.full(n, np.inf)
+    lbg_all = np.concatenate([np.zeros(6), [1.0], np.zeros(2 * n), np.zeros(n_flags)])
+    ubg_all = np.concatenate([np.zeros(6), [np.inf], inf_n, inf_n, np.zeros(n_flags)])
+
     def instance(problem: RendezvousProblem, direction: str, label: int | None, guess) -> NLPInstance:
-        zeros6, inf_n = np.zeros(6), np.full(n, np.inf)
-        lbg = np.concatenate([zeros6, [1.0], np.zeros(2 * n), np.zeros(n_flags)])
-        ubg = np.concatenate([zeros6, [np.inf], inf_n, inf_n, np.zeros(n_flags)])
+        lbg, ubg = lbg_all.copy(), ubg_all.copy()
         nlp.flag_bounds(lbg, ubg, label)
         T_lo, T_hi = problem.T_bounds
         q_lo, q_hi = problem.target_bounds(direction)

@@ -239,6 +239,14 @@ class TranscribedNLP:
     decode: Callable[..., dict]
     stage_structure: dict | None = None
     _g_fun: Any = field(default=None, repr=False)
+    _n_g: int | None = field(default=None, repr=False)
+
+    @property
+    def n_g(self) -> int:
+        """Number of rows of ``g``."""
+        if self._n_g is None:
+            self._n_g = int(self.g.shape[0])
+        return self._n_g
 
     def g_value(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
         """``g(x, p)`` as numbers."""
@@ -264,7 +272,7 @@ class TranscribedNLP:
     def violation(self, inst: "NLPInstance", x: np.ndarray, g: np.ndarray | None = None) -> float:
         """Largest bound or constraint violation of ``inst`` at ``x`` (max norm, in the
         constraints' units); ``g``: the constraint values at ``x`` if known (else evaluated)."""
-        g = self.g_value(x, inst.p) if g is None or np.size(g) != self.g.shape[0] else np.asarray(g, dtype=float)
+        g = self.g_value(x, inst.p) if g is None or np.size(g) != self.n_g else np.asarray(g, dtype=float)
         x = np.asarray(x, dtype=float).ravel()
         viol = [
             np.max(np.maximum(inst.lbx - x, 0.0), initial=0.0),

@@ -204,7 +204,8 @@ def judge(scenario: Any, problem: RendezvousProblem, T: float, q_f: np.ndarray, 
     s = problem.s_of_time(T)
     M = robot.fk(q)
     target = scenario.conveyor.grasp_pose(float(s))
-    dp = float(np.linalg.norm(M.translation - target.translation))
+    d = M.translation - target.translation
+    dp = math.sqrt(float(d.dot(d)))  # np.linalg.norm's own formula for a vector, without its dispatch
     c = (np.trace(target.rotation.T @ M.rotation) - 1.0) / 2.0
     dr = float(math.acos(min(1.0, max(-1.0, c))))
     out["pose_error"] = max(dp, dr)

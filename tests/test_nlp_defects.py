@@ -183,7 +183,7 @@ def test_d6_ctrl_c_in_the_cli_exits_130_without_an_answer():
     out, err = p.communicate(timeout=60)
     assert p.returncode == 130, err[-2000:]
     assert out == ""
-    assert err.strip().splitlines()[-1] == "intercept: interrupted"
+    assert err.strip().splitlines() == ["intercept: interrupted"]  # no solver output after a Ctrl-C
 
 
 def test_d7_N_is_bounded():
