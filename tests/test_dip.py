@@ -108,3 +108,66 @@ def test_the_search_benchmark_figures_of_the_default_method():
         sol = plan(sc.replace())
         totals.append(sol.evaluations - sol.details.get("table_evaluations", 0))
     assert max(totals) <= 8 and np.mean(totals) <= 3.0, (max(totals), np.mean(totals))
+
+
+CUSP = {"name": "cusp", "robot": "ur5",
+        "q0": [-0.2449982073143534, -0.8653193145659985, 1.4931769972881597, -2.1986540095170577,
+               -1.5707963267948968, -1.5707963264024096],
+        "t_now": 0.0,
+        "conveyor": {"origin": [-0.45, 0.0, 0.0], "direction": [-0.9701375171480479, 0.2425555561553293, 0.0],
+                     "speed": 0.8, "window": [-0.4, 0.4], "grasp_height": 0.1, "grasp_yaw": 0.0},
+        "object": {"s_detect": -0.7, "t_detect": -1.1871678932188132},
+        "swivel": "any", "branch": "start", "timing": "trapezoid"}
+
+
+def _dense_first(sc, n=200001):
+    lo = max(sc.object_position(sc.t_now), sc.conveyor.s_min)
+    xs = np.linspace(lo, sc.conveyor.s_max, n)
+    c1, c2 = sc.object_line
+    ok = np.nonzero(sc.robot_arrival_times(xs) <= c1 * xs + c2)[0]
+    return (float(xs[ok[0]]), float(c1 * xs[ok[0]] + c2)) if ok.size else None
+
+
+@pytest.mark.parametrize("timing", ["trapezoid", "ruckig"])
+def test_a_dip_at_the_start_pose_cusp_is_found(timing):
+    """A review's case: the start pose is the grasp pose at s* = 0.2511 (base 1e-6 rad off), so
+    every joint's time is 2 sqrt(d / a) near s* and t_o - t_r has a cusp-shaped peak ~1 um wide
+    between samples of the model; a bound from the samples' values and their differences missed
+    it (no solution). The bound over each interval's travel range keeps it."""
+    sc = Scenario.from_dict({**CUSP, "timing": timing})
+    dense = _dense_first(sc)
+    sol = plan(sc)
+    if dense is None:
+        assert not sol.found or sol.catch_time <= sc.object_arrival_time(sol.s) + 1e-12
+        return
+    assert sol.found, sol.message
+    assert sol.catch_time <= dense[1] + 1e-4
+
+
+def test_an_uneven_trio_is_not_trusted():
+    """A review's case: three points spaced 0.3 mm and 30 mm apart; the Hermite miss at the
+    middle point understates the error of the halves there (t^2 (1 - t)^2 near an end), and the
+    bound came out below a +1e-7 s peak of t_o - t_r. Such trios give no model (the golden
+    search decides); an evenly spaced trio over the same cell bounds the peak."""
+    D = {"name": "uneven-trio", "robot": "ur5",
+         "q0": [1.8016773712644205, -0.4345113969246425, 2.5000917191617082, -3.6363766490319613,
+                -1.5707963267948968, -0.34285741345433823], "t_now": 0.0,
+         "conveyor": {"origin": [0.15300981345036752, -0.0912338945763178, -0.25943788483556357],
+                      "direction": [0.11978953951692208, -0.9927993081294546, 0.0], "speed": 0.9544192659404614,
+                      "window": [-0.3893610351028661, 0.3893610351028661], "grasp_height": 0.1,
+                      "grasp_yaw": -1.1171357616173823},
+         "object": {"s_detect": -0.7, "t_detect": 0.783935063955128}, "swivel": "ccw", "branch": "any",
+         "timing": "trapezoid"}
+    sc = Scenario.from_dict(D)
+    am = sc.arrival_model
+    table, _ = am.table()
+    key = (3, "ccw")
+    trio = (-0.35970969473734016, -0.3594101862487995, -0.3294593373947329)
+    a, b = trio[1], trio[2]
+    c1, c2 = sc.object_line
+    xs = np.linspace(a, b, 20001)
+    peak = float(np.max(c1 * xs + c2 - np.array([am.arrival_on(float(x), key).time for x in xs])))
+    assert peak > 0.0
+    assert am.dip_bound(table, key, trio, a, b, c1, c2) is None
+    est = am.dip_bound(table, key, (2 * a - b, a, b), a, b, c1, c2)
+    assert est is not None and est[1] >= peak
