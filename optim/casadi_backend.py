@@ -277,6 +277,22 @@ def _buffered_call(solver) -> _BufferedCall | None:
         return call
 
 
+def _guarded_solve(solve, stats_of) -> tuple[dict | None, dict, str]:
+    """``solve()`` (the solver call, returning numpy "x", "f", "g") under :func:`guarded`, then
+    ``stats_of()``: ``(result, stats, "")``, or ``(None, {}, message)`` if the solver raised."""
+    with guarded() as guard:
+        try:
+            with guard.solving():
+                out = solve()
+        except RuntimeError as exc:  # a plugin raising on e.g. a NaN evaluation
+            return None, {}, str(exc)
+        try:
+            stats = stats_of()
+        except RuntimeError as exc:  # seen with sqpmethod + eigen-clip
+            stats = {"return_status": f"no stats: {exc}"}
+    return out, stats, ""
+
+
 class Built:
     """A transcription with its solver(s), built once and reused (see :mod:`.cache`)."""
 
@@ -337,29 +353,16 @@ class CasadiNlpsolBackend:
                   "lbg": inst.lbg, "ubg": inst.ubg}
         call = _buffered_call(solver)
         if call is not None and call.fits(values):
-            with call.lock, guarded() as guard:
-                try:
-                    with guard.solving():
-                        out = call(values)
-                except RuntimeError as exc:  # a plugin raising on e.g. a NaN evaluation
-                    return None, {}, str(exc)
-                try:
-                    stats = call.stats()
-                except RuntimeError as exc:  # seen with sqpmethod + eigen-clip
-                    stats = {"return_status": f"no stats: {exc}"}
+            with call.lock:
+                out, stats, error = _guarded_solve(lambda: call(values), call.stats)
         else:
-            with guarded() as guard:
-                try:
-                    with guard.solving():
-                        res = solver(**values)
-                except RuntimeError as exc:  # a plugin raising on e.g. a NaN evaluation
-                    return None, {}, str(exc)
-                try:
-                    stats = solver.stats()
-                except RuntimeError as exc:  # seen with sqpmethod + eigen-clip
-                    stats = {"return_status": f"no stats: {exc}"}
-                # converted inside the guard: a Ctrl-C here is recorded, raised when the guard closes
-                out = {k: np.array(res[k], dtype=float).ravel() for k in ("x", "f", "g")}
+            def keyword():
+                res = solver(**values)
+                return {k: np.array(res[k], dtype=float).ravel() for k in ("x", "f", "g")}
+
+            out, stats, error = _guarded_solve(keyword, solver.stats)
+        if error:
+            return None, {}, error
         if "interrupt" in str(stats.get("return_status", "")).lower() or stats.get("return_status") == "User_Requested_Stop":
             raise KeyboardInterrupt
         return out, stats, ""
