@@ -15,7 +15,8 @@ shipped ur5 and irb120) and per scenario:
 * ``first plan``: the first ``plan()`` after loading (load excluded, no cache warm: includes
   building the arrival table);
 * ``next object``: ``plan()`` on the loaded scenario with a new object
-  (``scenario.replace(obj=...)``: the table is shared, the t_r cache is new).
+  (``scenario.replace(obj=...)``: the table and the arrival model with its t_r values are shared;
+  the new object needs t_r at new points).
 
 The targets of issue 7 are printed with each line: t_r <= 20 units, first plan <= 700 units,
 next object <= 400 units, load <= 3 ms.
