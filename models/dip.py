@@ -11,8 +11,9 @@ along the belt (the closed-form IK of a smoothly moving pose), so:
   and their belt rates ``dq/ds = J(q)^+ [d; 0]`` (one Jacobian per point, no IK). Its error is
   estimated from the points themselves: the Hermite cubic over the outer two points, evaluated
   at the middle one, misses the known target by ``E``; the two half spans' error scales as
-  ``h^4`` (1/16 of it), and the bound takes 1/4 of ``E`` per joint (4x that estimate) as its
-  margin ``e``.
+  ``h^4`` (1/16 of it); and the quintic through all six values and slopes departs from the two
+  cubics by about their error. The margin ``e`` per joint is 8x the first estimate or 2x the
+  second, the larger.
 * each joint's time is bounded from below over ``[q_j(s) - e_j, q_j(s) + e_j]`` by its own
   minimum time: from rest, the closed-form rest-to-rest time (velocity and acceleration limits:
   the trapezoid law exactly; with jerk limits, Ruckig's time-optimal profile, equal to Ruckig's
@@ -156,6 +157,23 @@ def joint_time_lower_bound(travel: np.ndarray, margin: np.ndarray, v0, v: np.nda
     return range_time_lower_bound(travel - margin, travel + margin, modes, v0, v, a, j)
 
 
+def _quintic(pts, Q: np.ndarray, R: np.ndarray, x: np.ndarray) -> np.ndarray | None:
+    """The quintic through values ``Q`` and slopes ``R`` at three points, at ``x`` (rows), or
+    None if the system is singular."""
+    p1 = pts[1]
+    rows = []
+    for p in pts:
+        t = p - p1
+        rows.append([t ** k for k in range(6)])
+        rows.append([0.0] + [k * t ** (k - 1) for k in range(1, 6)])
+    try:
+        C = np.linalg.solve(np.array(rows), np.array([Q[0], R[0], Q[1], R[1], Q[2], R[2]]))
+    except np.linalg.LinAlgError:
+        return None
+    T = (x - p1)[:, None]
+    return sum(C[k] * T ** k for k in range(6))
+
+
 class _Hermite:
     """Two cubic Hermite pieces through three points (values ``Q`` and slopes ``R``, rows per
     point, columns per joint): values and second derivatives at points, each on a given piece."""
@@ -214,9 +232,18 @@ def dip_upper_bound(pts, qs, rates, a: float, b: float, c1: float, c2: float, t_
     whole = _Hermite.eval(np.array([p1]), (p0, p2, Q[0], Q[2], R[0], R[2]))[0]
     # The cubic over the whole span misses the middle target by E ~ q4 / 24 h^4 t^2 (1 - t)^2
     # (q4 the fourth derivative, t = h1 / h); each half's largest error is ~ q4 / 24 max(h1, h2)^4
-    # / 16: 4x that estimate is the margin.
+    # / 16 ...
     scale = max(h1, h2) ** 4 / (16.0 * h1 * h1 * h2 * h2)
-    margin = 4.0 * scale * np.abs(whole - Q[1]) + 1e-12 * (1.0 + np.abs(Q[1]))
+    # ... and the quintic through all six values and slopes departs from the two cubics by about
+    # their error where the targets bend fast (near a singularity the h^4 estimate alone fell 2x
+    # short of the cubics' true error, 2 mrad): the margin is 8x the one and 2x the other.
+    xs_chk = np.linspace(p0, p2, 33)
+    model_chk = _Hermite((p0, p1, p2), Q, R).at(xs_chk, xs_chk > p1)
+    quintic = _quintic((p0, p1, p2), Q, R, xs_chk)
+    if quintic is None:
+        return None
+    margin = (np.maximum(8.0 * scale * np.abs(whole - Q[1]), 2.0 * np.max(np.abs(quintic - model_chk), axis=0))
+              + 1e-12 * (1.0 + np.abs(Q[1])))
     v, acc = np.asarray(v_max, dtype=float), np.asarray(a_max, dtype=float)
     jerk = None if j_max is None or not np.isfinite(j_max).any() else np.asarray(j_max, dtype=float)
     model = _Hermite((p0, p1, p2), Q, R)
