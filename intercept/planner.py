@@ -121,7 +121,7 @@ def _tabulated(table, pc, a: int, b: int, t_now: float, kept: dict) -> tuple[lis
     """Nodes ``a:b`` of piece ``pc`` as search data: belt coordinates, t_r values at ``t_now``
     and the search's memo for the durations there (kept in the table, shared by every object
     and start time: one entry per piece and first node in the window, so bounded); the values
-    at ``t_now`` kept in ``kept`` (the arrival model's memo: one start time)."""
+    at ``t_now`` kept in ``kept`` (this arrival model's and table's: see :func:`_kept`)."""
     ck = ("tabulated", pc.key, pc.first, pc.last, a, b)
     out = kept.get(ck)
     if out is not None:
@@ -136,13 +136,18 @@ def _tabulated(table, pc, a: int, b: int, t_now: float, kept: dict) -> tuple[lis
     return out
 
 
+def _kept(am, table) -> dict:
+    """What the planner keeps per arrival model for its current table (one slot, replaced when
+    the shared tables are rebuilt): the curves' search callables (``"functions"``, see
+    :func:`_curve_functions`) and the tabulated values at the model's start time."""
+    slot = am.memo.get("planner")
+    if slot is None or slot[0] is not table:
+        slot = am.memo["planner"] = (table, {"functions": _curve_functions(am, table)})
+    return slot[1]
+
+
 def _curve_functions(am, table) -> dict:
-    """Per curve of ``table``: its ``t_r``, ``dt_r`` and dip-bound callables for the search
-    (made once per arrival model and table, kept in the model's memo)."""
-    ck = ("curve functions", id(table))
-    hit = am.memo.get(ck)
-    if hit is not None and hit[0] is table:
-        return hit[1]
+    """Per curve of ``table``: its ``t_r``, ``dt_r`` and dip-bound callables for the search."""
     fns = {}
     for key in {pc.key for pc in table.pieces}:
         def t_r(x, key=key):
@@ -155,7 +160,6 @@ def _curve_functions(am, table) -> dict:
             return am.dip_bound(table, key, pts, a, b, c1, c2)
 
         fns[key] = (t_r, dt_r, dip_bound)
-    am.memo[ck] = (table, fns)
     return fns
 
 
@@ -249,7 +253,7 @@ def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, d
             out.append(SearchPiece(t_r, [], [], u, u, None, w, w, None, probe=probe, tag=pc, dt_r=dt_r))
             continue
         i, j = bisect.bisect_right(sn, u, pc.first, pc.last + 1), bisect.bisect_left(sn, w, pc.first, pc.last + 1)
-        xs, values, memo = _tabulated(table, pc, i, j, t_now, am.memo)
+        xs, values, memo = _tabulated(table, pc, i, j, t_now, _kept(am, table))
         out.append(SearchPiece(t_r, xs, values, u, u, None, w, w, None, tag=pc, dt_r=dt_r, memo=memo, memo_shift=t_now))
     return out
 
@@ -280,7 +284,8 @@ def _search_pieces(scenario: Scenario, window: tuple[float, float]):
     i_lo, i_hi = bisect.bisect_left(sn, lo), bisect.bisect_right(sn, hi)  # nodes within the window
     # A hold of grasp_hold seconds follows the belt from the catch (see _hold_pieces).
     travel = scenario.conveyor.speed * scenario.grasp_hold
-    fns = _curve_functions(am, table)
+    kept = _kept(am, table)
+    fns = kept["functions"]
     for pc in table.pieces:
         t_r, dt_r, dip_bound = fns[pc.key]
 
@@ -308,7 +313,7 @@ def _search_pieces(scenario: Scenario, window: tuple[float, float]):
         if travel > 0.0:
             out.extend(_hold_pieces(scenario, am, table, pc, lo, hi, t_r, dt_r))
             continue
-        xs, values, memo = _tabulated(table, pc, a, b, t_now, am.memo)
+        xs, values, memo = _tabulated(table, pc, a, b, t_now, kept)
         out.append(SearchPiece(
             t_r, xs, values,
             lo if start_known else None, max(lo, left_out), None if start_known else (lambda pc=pc: edge("left", pc)),

@@ -525,13 +525,16 @@ class ArrivalModel(TableMixin):
         return dq if np.all(np.isfinite(dq)) else None
 
     def _curve_target(self, table: ArrivalTable, key: tuple, x: float) -> np.ndarray | None:
-        """The joint target of curve ``key`` at ``x`` [m]: the table's where ``x`` is a node
-        (free), else :meth:`arrival_on`'s (cached; an IK where ``x`` is new)."""
+        """The joint target of curve ``key`` at ``x`` [m]: the table's where ``x`` is a node or a
+        located edge (free), else :meth:`arrival_on`'s (cached; an IK where ``x`` is new)."""
         i = table.node_index.get(x)
         if i is not None:
             row = table.targets.get(key)
             if row is not None and np.all(np.isfinite(row[i])):
                 return row[i]
+        q = table.edge_targets.get((key, x))  # a located edge (kept in the table with it)
+        if q is not None:
+            return np.asarray(q, dtype=float)
         rec = self.arrival_on(x, key)
         return None if rec.q is None else np.asarray(rec.q, dtype=float)
 

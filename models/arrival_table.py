@@ -83,6 +83,8 @@ class ArrivalTable:
     extra_evaluations: int = 0
     #: located exact edges: (curve key, first, last, side) -> (edge [m], duration there [s] or None)
     located: dict = field(default_factory=dict)
+    #: the curve's joint target at each located edge: (curve key, edge [m]) -> target
+    edge_targets: dict = field(default_factory=dict)
 
     def __post_init__(self):
         self.s_list = self.s.tolist()
@@ -650,6 +652,8 @@ class TableMixin:
         x, _ = self.locate_edge(piece, side, table)
         rec = self.arrival_on(x, piece.key)  # usually the search's last "on" point (cached)
         table.located[ck] = (x, rec.duration if rec.reachable else None)
+        if rec.reachable:
+            table.edge_targets[(piece.key, x)] = rec.q
         return x, self.evaluations - n0, table.located[ck][1]  # every point evaluated here
 
     def locate_edge(self, piece: Piece, side: str, table: ArrivalTable, xtol: float = EDGE_XTOL) -> tuple[float, int]:

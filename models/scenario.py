@@ -277,6 +277,7 @@ class Scenario:
         # IK back end and tables, shared by replace() copies with the same robot, belt and q0.
         self._shared: dict = {"lock": threading.Lock()}
         self._arrival: ArrivalModel | None = None
+        self._arrival_key: tuple | None = None  # what the model was built for (see _model_key)
 
     # ------------------------------------------------------------------ variants
     def replace(self, **changes) -> "Scenario":
@@ -303,7 +304,8 @@ class Scenario:
             new._shared = self._shared  # IK back end and tables: built once, shared
             if self._arrival is not None and "obj" in changes and set(changes) <= {"obj", "name", "description"}:
                 # the next object: t_r does not depend on it, so one arrival model and its cache
-                new._arrival = self._arrival
+                # (taken when first used, if the copy's rules and clock are still the original's)
+                new._arrival, new._arrival_key = self._arrival, self._arrival_key
         return new
 
     # ------------------------------------------------------------------ models
@@ -325,9 +327,19 @@ class Scenario:
                     shared["ik"] = ik
         return ik
 
+    def _model_key(self) -> tuple:
+        """What the arrival model depends on: a model built for another key (attributes set
+        after it was built or shared) is not used."""
+        v0 = None if self.v0 is None else tuple(np.asarray(self.v0, dtype=float).tolist())
+        return (id(self.robot), id(self.conveyor), tuple(np.asarray(self.q0, dtype=float).tolist()), self.t_now,
+                self.timing, self.swivel, self.branch, v0, self.catch)
+
     @property
     def arrival_model(self) -> ArrivalModel:
         model = self._arrival
+        key = self._model_key()
+        if model is not None and self._arrival_key != key:
+            model = None
         if model is None:
             r = self.robot
             law = make_timing(self.timing, r.v_max, r.a_max, r.j_max if self.timing == "ruckig" else None)
@@ -337,7 +349,7 @@ class Scenario:
                 labels = self._shared["start_labels"] = ik.start_labels(self.q0)
             model = ArrivalModel(r, self.conveyor, ik, self.q0, self.t_now, law, self.swivel, self.branch,
                                  labels, self.v0, self._shared, self.catch)
-            self._arrival = model
+            self._arrival, self._arrival_key = model, key
         return model
 
     def robot_arrival(self, s: float, swivel: str | None = None) -> RobotArrival:

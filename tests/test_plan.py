@@ -270,3 +270,22 @@ def test_edge_evaluations_add_up_on_a_shared_table():
             d = sol.details
             ph = d.get("iterate_phases", [])
             assert d["search_evaluations"] == ph.count("bracket") + ph.count("search") + d.get("edge_evaluations", 0), (name, method)
+
+
+def test_the_next_object_shares_the_arrival_model_only_while_its_rules_and_clock_match():
+    """replace(obj=...) hands the arrival model (and its t_r values) to the copy; an attribute
+    set on the copy afterwards (a real-time loop moving the clock) gets a model of its own, the
+    same answer as a scenario built from scratch (a review's case: the stale model answered
+    0.6025 s where 0.7832 s is right)."""
+    from intercept.models import ConveyedObject
+
+    base = Scenario.preset("front-center")
+    plan(base)
+    nxt = base.replace(obj=ConveyedObject(-0.6, 0.3))
+    assert nxt.arrival_model is base.arrival_model
+    nxt = base.replace(obj=ConveyedObject(-0.6, 0.3))
+    nxt.t_now = 0.3
+    ref = Scenario.from_dict({**base.to_dict(), "object": {"s_detect": -0.6, "t_detect": 0.3}, "t_now": 0.3})
+    got, want = plan(nxt), plan(ref)
+    assert nxt.arrival_model is not base.arrival_model and nxt.arrival_model.t_now == 0.3
+    assert got.found and got.catch_time == pytest.approx(want.catch_time, abs=1e-12) and got.s == pytest.approx(want.s, abs=1e-12)
