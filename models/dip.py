@@ -36,7 +36,7 @@ import numpy as np
 
 from .arrival_table import TWO_PI
 
-__all__ = ["joint_time_lower_bound", "second_order_time", "third_order_rest_time", "dip_upper_bound"]
+__all__ = ["range_time_lower_bound", "second_order_time", "third_order_rest_time", "dip_upper_bound"]
 
 _COARSE = 129  # model samples over the cell
 _FINE = 33  # an interval whose bound reaches 0 is split into _FINE - 1
@@ -149,14 +149,6 @@ def range_time_lower_bound(lo: np.ndarray, hi: np.ndarray, modes: np.ndarray, v0
     return best
 
 
-def joint_time_lower_bound(travel: np.ndarray, margin: np.ndarray, v0, v: np.ndarray, a: np.ndarray,
-                           j=None, modes=None) -> np.ndarray:
-    """:func:`range_time_lower_bound` over ``[travel - margin, travel + margin]`` (``modes``
-    None: every joint as is)."""
-    modes = np.zeros(np.shape(travel)[-1], dtype=int) if modes is None else np.asarray(modes)
-    return range_time_lower_bound(travel - margin, travel + margin, modes, v0, v, a, j)
-
-
 def _quintic(pts, Q: np.ndarray, R: np.ndarray, x: np.ndarray) -> np.ndarray | None:
     """The quintic through values ``Q`` and slopes ``R`` at three points, at ``x`` (rows), or
     None if the system is singular."""
@@ -237,8 +229,9 @@ def dip_upper_bound(pts, qs, rates, a: float, b: float, c1: float, c2: float, t_
     # ... and the quintic through all six values and slopes departs from the two cubics by about
     # their error where the targets bend fast (near a singularity the h^4 estimate alone fell 2x
     # short of the cubics' true error, 2 mrad): the margin is 8x the one and 2x the other.
+    model = _Hermite((p0, p1, p2), Q, R)
     xs_chk = np.linspace(p0, p2, 33)
-    model_chk = _Hermite((p0, p1, p2), Q, R).at(xs_chk, xs_chk > p1)
+    model_chk = model.at(xs_chk, xs_chk > p1)
     quintic = _quintic((p0, p1, p2), Q, R, xs_chk)
     if quintic is None:
         return None
@@ -246,7 +239,6 @@ def dip_upper_bound(pts, qs, rates, a: float, b: float, c1: float, c2: float, t_
               + 1e-12 * (1.0 + np.abs(Q[1])))
     v, acc = np.asarray(v_max, dtype=float), np.asarray(a_max, dtype=float)
     jerk = None if j_max is None or not np.isfinite(j_max).any() else np.asarray(j_max, dtype=float)
-    model = _Hermite((p0, p1, p2), Q, R)
 
     def bounds(xl: np.ndarray, xr: np.ndarray):
         """Per interval ``[xl, xr]``: an upper bound of g on it, and the model's g (no margin)

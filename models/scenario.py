@@ -305,7 +305,7 @@ class Scenario:
             if self._arrival is not None and "obj" in changes and set(changes) <= {"obj", "name", "description"}:
                 # the next object: t_r does not depend on it, so one arrival model and its cache
                 # (taken when first used, if the copy's rules and clock are still the original's)
-                new._arrival, new._arrival_key = self._arrival, self._arrival_key
+                new._arrival, new._arrival_key = self._arrival, new._model_key()
         return new
 
     # ------------------------------------------------------------------ models
@@ -328,17 +328,20 @@ class Scenario:
         return ik
 
     def _model_key(self) -> tuple:
-        """What the arrival model depends on: a model built for another key (attributes set
-        after it was built or shared) is not used."""
-        v0 = None if self.v0 is None else tuple(np.asarray(self.v0, dtype=float).tolist())
-        return (id(self.robot), id(self.conveyor), tuple(np.asarray(self.q0, dtype=float).tolist()), self.t_now,
-                self.timing, self.swivel, self.branch, v0, self.catch)
+        """What the arrival model depends on (objects by identity, the rest by value; read on
+        every access of :attr:`arrival_model`, so no array work): a model built for another key
+        (attributes set after it was built or handed over by :meth:`replace`) is not used."""
+        return (self.robot, self.conveyor, self.q0, self.v0, self.t_now, self.timing, self.swivel, self.branch,
+                self.catch)
+
+    def _model_is_current(self) -> bool:
+        k, now = self._arrival_key, self._model_key()
+        return k is not None and all(a is b for a, b in zip(k[:4], now[:4])) and k[4:] == now[4:]
 
     @property
     def arrival_model(self) -> ArrivalModel:
         model = self._arrival
-        key = self._model_key()
-        if model is not None and self._arrival_key != key:
+        if model is not None and not self._model_is_current():
             model = None
         if model is None:
             r = self.robot
@@ -349,7 +352,7 @@ class Scenario:
                 labels = self._shared["start_labels"] = ik.start_labels(self.q0)
             model = ArrivalModel(r, self.conveyor, ik, self.q0, self.t_now, law, self.swivel, self.branch,
                                  labels, self.v0, self._shared, self.catch)
-            self._arrival, self._arrival_key = model, key
+            self._arrival, self._arrival_key = model, self._model_key()
         return model
 
     def robot_arrival(self, s: float, swivel: str | None = None) -> RobotArrival:

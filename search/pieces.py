@@ -132,45 +132,42 @@ def _dip_entries(xs: List[float], v: List[float], h: List[float]) -> List[Tuple[
     return out
 
 
-def _dip_thresholds(xs: List[float], v: List[float], h: List[float]) -> List[Tuple[float, int]]:
-    """``(threshold, first index of its cell)`` pairs of :func:`_dip_entries`."""
-    return [(t, i) for t, i, _ in _dip_entries(xs, v, h)]
-
-
 def _prefix_dips(p: Piece, c1: float, c2: float, k: int) -> Optional[List[Tuple[int, int]]]:
     """``dip_cells`` of the piece's first ``k`` tabulated points for the line ``(c1, c2)``
-    (g below 0 at all of them), from thresholds kept in the piece's memo per ``k`` (None
+    (g below 0 at all of them), from the thresholds the piece's memo keeps per ``k`` (None
     without a memo)."""
     m = _memo_for(p, c1) if p.memo is not None else None
     if m is None:
         return None
-    prefixes = p.memo.setdefault(("prefix dips", c1), {})
-    entries = prefixes.get(k)
-    if entries is None:
-        h = m.h
-        xs, v = list(p.xs[:k]), [t - p.memo_shift for t in p.values[:k]]
-        entries = prefixes[k] = _dip_entries(xs, v, h[:k]) if k >= 1 else []
     c2m = c2 - p.memo_shift
-    return sorted({(i, j) for t, i, j in entries if t <= c2m})
+    return sorted({(i, j) for t, i, j in m.entries(k) if t <= c2m})
 
 
 class _Memo:
     """A piece's outlook data for one slope ``c1``: ``h = c1 x - t_r`` at its nodes (durations
-    without the start time), its prefix maxima, and (computed when first needed: a plan with
-    no admissible node on the piece) the dip signs as sorted thresholds on ``c2``."""
+    without the start time), its prefix maxima, and (each computed when first needed) the dip
+    signs of its first k nodes as thresholds on ``c2``, and those of all nodes sorted."""
 
-    __slots__ = ("xs", "v", "h", "prefix_max", "_thresholds")
+    __slots__ = ("xs", "v", "h", "prefix_max", "_entries", "_thresholds")
 
     def __init__(self, xs: List[float], v: List[float], c1: float):
         self.xs, self.v = xs, v
         self.h = [c1 * x - t for x, t in zip(xs, v)]
         self.prefix_max = list(itertools.accumulate(self.h, max))
+        self._entries: dict = {}
         self._thresholds = None
 
+    def entries(self, k: int) -> List[Tuple[float, int, int]]:
+        """:func:`_dip_entries` of the first ``k`` nodes."""
+        hit = self._entries.get(k)
+        if hit is None:
+            hit = self._entries[k] = _dip_entries(self.xs[:k], self.v[:k], self.h[:k]) if k >= 1 else []
+        return hit
+
     def thresholds(self) -> Tuple[List[float], List[int]]:
-        """(sorted thresholds, the earliest cell start among the first k of them)."""
+        """(sorted thresholds of all nodes, the earliest cell start among the first k of them)."""
         if self._thresholds is None:
-            th = sorted(_dip_thresholds(self.xs, self.v, self.h))
+            th = sorted((t, i) for t, i, _ in self.entries(len(self.xs)))
             self._thresholds = ([t for t, _ in th], list(itertools.accumulate((i for _, i in th), min)))
         return self._thresholds
 
