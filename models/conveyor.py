@@ -164,14 +164,41 @@ class ConveyedObject:
     """An object detected at belt coordinate ``s_detect`` [m] at time ``t_detect`` [s].
 
     ``|s_detect| <= X_LIMIT`` (1e4 m) and ``|t_detect| <= T_LIMIT`` (1e9 s), else InvalidScenario.
+
+    Attributes:
+        s_detect, t_detect: where and when it was detected [m], [s].
+        offset: lateral position [m] across the belt, to the left of the belt line seen from
+            above facing the belt direction (default 0: on the line), ``|offset| <= H_LIMIT``.
+        yaw: its grasp's turn [rad] about the vertical, added to the belt's ``grasp_yaw``
+            (default 0), ``|yaw| <= YAW_LIMIT``.
+        id: a name for it in a stream of objects (a str or an int; None: unnamed).
+
+    The grasp point and orientation follow ``offset`` and ``yaw``
+    (:func:`intercept.models.cell.object_conveyor`); a :class:`Scenario` plans an object on the
+    belt line only (give it the object's grasp line as its conveyor).
     """
 
     s_detect: float
     t_detect: float = 0.0
+    offset: float = 0.0
+    yaw: float = 0.0
+    id: "str | int | None" = None
 
     def __post_init__(self):
         object.__setattr__(self, "s_detect", bounded_real(self.s_detect, "object s_detect", X_LIMIT, "m"))
         object.__setattr__(self, "t_detect", bounded_real(self.t_detect, "object t_detect", T_LIMIT, "s"))
+        object.__setattr__(self, "offset", bounded_real(self.offset, "object offset", H_LIMIT, "m"))
+        object.__setattr__(self, "yaw", bounded_real(self.yaw, "object yaw", YAW_LIMIT, "rad"))
+        oid = self.id
+        if oid is not None:
+            if isinstance(oid, (bool, np.bool_)) or not isinstance(oid, (str, int, np.integer)):
+                raise InvalidScenario(f"object id must be a str or an int, got {type(oid).__name__}: {show_value(oid)}")
+            object.__setattr__(self, "id", int(oid) if isinstance(oid, np.integer) else oid)
+
+    @property
+    def on_line(self) -> bool:
+        """True if the object lies on the belt line with the belt's grasp yaw (offset and yaw 0)."""
+        return self.offset == 0.0 and self.yaw == 0.0
 
     def arrival_time(self, s: float, speed: float) -> float:
         """Time [s] at which the object reaches belt coordinate ``s`` [m] on a belt at ``speed`` [m/s]."""
@@ -182,4 +209,13 @@ class ConveyedObject:
         return 1.0 / speed, self.t_detect - self.s_detect / speed
 
     def to_dict(self) -> dict:
-        return {"s_detect": self.s_detect, "t_detect": self.t_detect}
+        """``s_detect`` and ``t_detect`` (a scenario's ``object``), and ``offset``, ``yaw``,
+        ``id`` where they are set."""
+        d: dict = {"s_detect": self.s_detect, "t_detect": self.t_detect}
+        if self.offset != 0.0:
+            d["offset"] = self.offset
+        if self.yaw != 0.0:
+            d["yaw"] = self.yaw
+        if self.id is not None:
+            d["id"] = self.id
+        return d

@@ -18,6 +18,7 @@ import math
 import threading
 
 from .arrival import BRANCH_RULES, SWIVEL_DIRECTIONS, ArrivalModel, RobotArrival
+from .cell import CELL_KEYS, Cell
 from ._checks import float_vector, path_arg, regular_file, show_value
 from .conveyor import T_LIMIT, ConveyedObject, Conveyor, bounded_real
 from .hold import CATCH_RULES, MAX_HOLD
@@ -48,7 +49,7 @@ def preset_names() -> tuple[str, ...]:
 #: Keys a scenario file may hold, per level (the README's schema); anything else is refused.
 #: A robot.urdf value starting with this names a URDF shipped with the package.
 SHIPPED_PREFIX = "package://intercept/robots/"
-TOP_KEYS = ("name", "description", "robot", "q0", "t_now", "conveyor", "object", "swivel", "branch", "timing", "start_velocity", "catch", "grasp_hold")
+TOP_KEYS = ("name", "description", "robot", "q0", "t_now", "conveyor", "object", "swivel", "branch", "timing", "start_velocity", "catch", "grasp_hold", "cell")
 CONVEYOR_KEYS = ("origin", "direction", "speed", "window", "grasp_height", "grasp_yaw")
 OBJECT_KEYS = ("s_detect", "t_detect")
 ROBOT_KEYS = ("urdf", "tool_frame", "acceleration_limits", "velocity_limits", "jerk_limits", "position_limits", "name")
@@ -206,6 +207,10 @@ class Scenario:
         grasp_hold: seconds [s] the tool follows the belt after the catch (velocity-matched
             only; 0: none). A catch is admissible only if the whole hold stays within the joint
             position, velocity and acceleration limits and the tracking window.
+        cell: the pick-and-place cell (:class:`~intercept.models.cell.Cell`: the place
+            configuration and the release time) a stream of objects is carried to
+            (:mod:`intercept.stream`), or None (the place is ``q0``, no release time);
+            :attr:`place` is its place configuration.
     """
 
     def __init__(
@@ -224,6 +229,7 @@ class Scenario:
         description: str = "",
         catch: "CatchRule" = "at-rest",
         grasp_hold: float = 0.0,
+        cell: "Cell | None" = None,
     ):
         if not isinstance(robot, Robot):
             raise InvalidScenario(f"robot must be a Robot, got {type(robot).__name__}")
@@ -231,6 +237,10 @@ class Scenario:
             raise InvalidScenario(f"conveyor must be a Conveyor, got {type(conveyor).__name__}: {show_value(conveyor)}")
         if not isinstance(obj, ConveyedObject):
             raise InvalidScenario(f"obj must be a ConveyedObject, got {type(obj).__name__}: {show_value(obj)}")
+        if not obj.on_line:
+            raise InvalidScenario(f"the scenario's object has offset {obj.offset!r} m / yaw {obj.yaw!r} rad: a scenario plans "
+                                  "an object on its conveyor's line; give it the object's grasp line as its conveyor "
+                                  "(intercept.models.cell.object_conveyor) or use intercept.stream")
         for label, text in (("name", name), ("description", description)):
             if not isinstance(text, str):
                 raise InvalidScenario(f"{label} must be a str, got {type(text).__name__}: {show_value(text)}")
@@ -272,6 +282,12 @@ class Scenario:
             raise InvalidScenario(f"grasp_hold = {hold!r} s needs catch 'velocity-matched' (a tool at rest cannot "
                                   "follow the belt without a velocity jump)")
         self.grasp_hold = hold
+        if cell is not None:
+            if not isinstance(cell, Cell):
+                raise InvalidScenario(f"cell must be a Cell, got {type(cell).__name__}: {show_value(cell)}")
+            if cell.place is not None:
+                robot.check_configuration(cell.place, what="cell.place")
+        self.cell = cell
         self.name = name
         self.description = description
         # IK back end and tables, shared by replace() copies with the same robot, belt and q0.
@@ -293,20 +309,34 @@ class Scenario:
         args = dict(
             robot=self.robot, conveyor=self.conveyor, obj=self.obj, q0=self.q0, t_now=self.t_now,
             swivel=self.swivel, timing=self.timing, v0=self.v0, branch=self.branch, name=self.name,
-            description=self.description, catch=self.catch, grasp_hold=self.grasp_hold,
+            description=self.description, catch=self.catch, grasp_hold=self.grasp_hold, cell=self.cell,
         )
         unknown = set(changes) - set(args)
         if unknown:
             raise InvalidInput(f"Scenario.replace: unknown field(s) {sorted(unknown)}; fields: {', '.join(args)}")
         args.update(changes)
         new = Scenario(**args)
-        if new.robot is self.robot and new.conveyor is self.conveyor and np.array_equal(new.q0, self.q0):
+        # equal start values are the same arrays (the arrival model's key compares them by identity)
+        if new.q0 is not self.q0 and np.array_equal(new.q0, self.q0):
+            new.q0 = self.q0
+        if new.v0 is not self.v0 and new.v0 is not None and self.v0 is not None and np.array_equal(new.v0, self.v0):
+            new.v0 = self.v0
+        if new.robot is self.robot and new.conveyor is self.conveyor and new.q0 is self.q0:
             new._shared = self._shared  # IK back end and tables: built once, shared
-            if self._arrival is not None and "obj" in changes and set(changes) <= {"obj", "name", "description"}:
-                # the next object: t_r does not depend on it, so one arrival model and its cache
+            k, now = self._arrival_key, new._model_key()
+            if (self._arrival is not None and self._model_is_current()
+                    and all(a is b for a, b in zip(k[:4], now[:4])) and k[4:] == now[4:]):
+                # the same start state, clock and rules (only the object, names, the hold or the
+                # cell changed): t_r does not depend on them, so one arrival model and its cache
                 # (taken when first used, if the copy's rules and clock are still the original's)
                 new._arrival, new._arrival_key = self._arrival, new._model_key()
         return new
+
+    @property
+    def place(self) -> np.ndarray:
+        """The cell's place configuration [rad] (read-only): ``cell.place``, else ``q0``."""
+        cell = self.cell
+        return self.q0 if cell is None or cell.place is None else cell.place
 
     # ------------------------------------------------------------------ models
     @property
@@ -519,6 +549,12 @@ class Scenario:
         _check_keys(ob, OBJECT_KEYS, "object")
         obj = ConveyedObject(_get_number(ob, "s_detect", "object"), _get_number(ob, "t_detect", "object", 0.0))
         q0 = _get_vector(data, "q0", "")
+        cell = None
+        if "cell" in data:
+            cd = _get(data, "cell", "", dict)
+            _check_keys(cd, CELL_KEYS, "cell")
+            cell = Cell(place=_get_vector(cd, "place", "cell", None, None),
+                        release_time=_get_number(cd, "release_time", "cell", 0.0))
         return cls(
             robot,
             conveyor,
@@ -533,6 +569,7 @@ class Scenario:
             description=_get(data, "description", "", str, ""),
             catch=_get(data, "catch", "", str, "at-rest"),
             grasp_hold=_get_number(data, "grasp_hold", "", 0.0),
+            cell=cell,
         )
 
     def to_dict(self) -> dict:
@@ -559,6 +596,8 @@ class Scenario:
         if self.catch != "at-rest" or self.grasp_hold:
             d["catch"] = self.catch
             d["grasp_hold"] = self.grasp_hold
+        if self.cell is not None:
+            d["cell"] = self.cell.to_dict()
         return d
 
     def __repr__(self) -> str:

@@ -1,0 +1,108 @@
+"""A pick-and-place cell on the belt: where the robot puts what it catches, and the grasp line of
+an object lying off the belt's centre line.
+
+One *cycle* of the cell (see :mod:`intercept.models.pick` for its timing):
+
+1. **approach**: from the place at rest (the first one: from the scenario's ``(q0, v0)`` at
+   ``t_now``) to the grasp of an object, planned like the paper's catch;
+2. **catch** and **hold**: at rest (instantaneous, the paper's rule) or velocity-matched, the tool
+   following the object for ``grasp_hold`` seconds;
+3. **carry**: minimum time under the scenario's timing law from the state at the end of the hold
+   (moving, or at rest) to the place at rest;
+4. **release**: ``release_time`` seconds at rest at the place (the gripper opens).
+
+An object lying ``offset`` [m] to the left of the belt line (seen from above, facing the belt
+direction) and turned by ``yaw`` [rad] is grasped on a parallel line: the same belt coordinates,
+the line moved sideways and the tool's yaw turned with it (:func:`object_conveyor`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from intercept.exceptions import InvalidScenario
+
+from ._checks import float_vector, show_value
+from .conveyor import H_LIMIT, YAW_LIMIT, Conveyor, bounded_real
+
+__all__ = ["Cell", "MAX_RELEASE", "CELL_KEYS", "object_conveyor", "lateral_direction"]
+
+#: Longest release time [s] a cell may ask for.
+MAX_RELEASE = 60.0
+
+#: Keys of a scenario file's ``cell`` object.
+CELL_KEYS = ("place", "release_time")
+
+
+@dataclass(frozen=True, eq=False)
+class Cell:
+    """The place a caught object is carried to, and how long releasing it takes.
+
+    Attributes:
+        place: joint configuration [rad] (m for prismatic joints) of the place pose, read-only;
+            None: the scenario's ``q0`` (checked against the robot's limits by the scenario).
+        release_time: seconds [s] at rest at the place while the gripper opens (0 to
+            :data:`MAX_RELEASE`).
+
+    Raises:
+        InvalidScenario: ``place`` is not a list of finite numbers, or ``release_time`` is not a
+            number in [0, 60] s.
+    """
+
+    place: np.ndarray | None = None
+    release_time: float = 0.0
+
+    def __post_init__(self):
+        if self.place is not None:
+            q = float_vector(self.place, "cell.place", "a list of joint angles in rad", error=InvalidScenario)
+            if q.size == 0 or not np.all(np.isfinite(q)):
+                raise InvalidScenario(f"cell.place must be a non-empty list of finite joint angles, got {show_value(self.place)}")
+            q.setflags(write=False)
+            object.__setattr__(self, "place", q)
+        r = bounded_real(self.release_time, "cell.release_time", math.inf, "s")
+        if not 0.0 <= r <= MAX_RELEASE:
+            raise InvalidScenario(f"cell.release_time = {r!r} s must be between 0 and {MAX_RELEASE:g} s")
+        object.__setattr__(self, "release_time", r)
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, Cell):
+            return NotImplemented
+        same_place = (self.place is None and other.place is None) or (
+            self.place is not None and other.place is not None and np.array_equal(self.place, other.place))
+        return same_place and self.release_time == other.release_time
+
+    __hash__ = None  # type: ignore[assignment]  # holds an array
+
+    def to_dict(self) -> dict:
+        d: dict = {}
+        if self.place is not None:
+            d["place"] = self.place.tolist()
+        d["release_time"] = self.release_time
+        return d
+
+
+def lateral_direction(conveyor: Conveyor) -> np.ndarray:
+    """Unit vector across the belt, to the left of its direction seen from above: ``z x d``."""
+    d = conveyor.direction
+    return np.array([-d[1], d[0], 0.0])
+
+
+def object_conveyor(conveyor: Conveyor, offset: float = 0.0, yaw: float = 0.0) -> Conveyor:
+    """The grasp line of an object ``offset`` [m] to the left of the belt line (seen from above,
+    facing the belt direction) whose grasp is turned by ``yaw`` [rad] about the vertical: the
+    same belt (speed, window, coordinates) with its origin moved sideways and its grasp yaw
+    turned. ``conveyor`` itself when both are 0 (so what is built for it is shared).
+
+    Raises:
+        InvalidScenario: an offset beyond +-100 m or a yaw beyond +-1000 rad, or not a number.
+    """
+    offset = bounded_real(offset, "object offset", H_LIMIT, "m")
+    yaw = bounded_real(yaw, "object yaw", YAW_LIMIT, "rad")
+    if offset == 0.0 and yaw == 0.0:
+        return conveyor
+    origin = conveyor.origin + offset * lateral_direction(conveyor)
+    return dataclasses.replace(conveyor, origin=origin, grasp_yaw=conveyor.grasp_yaw + yaw)
