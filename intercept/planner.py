@@ -187,6 +187,7 @@ def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, d
     tracking window (in a cell where the representative switches, under both). The piece's exact
     ends are located for it (evaluations, counted, once per table)."""
     from intercept.models.hold import BeltPath, hold_intervals
+    from intercept.models.tracking import curve_limits
 
     conv = scenario.conveyor
     travel = conv.speed * scenario.grasp_hold
@@ -211,16 +212,22 @@ def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, d
     if hit is not None:
         kept.move_to_end(ck)
     else:
-        path = BeltPath(scenario.robot, conv, q_a, s_a, e_l, min(e_r + travel, conv.s_max),
-                        j_max=scenario.robot.j_max if scenario.timing == "ruckig" else None)
         spans: dict = {}
+        if scenario.timing != "ruckig":
+            # the limits along the IK curve itself, once per robot, belt and curve (models/tracking.py)
+            cl = curve_limits(scenario.robot, conv, am.backend, pc.key[0], table.s, table.raws[pc.key])
 
-        def allowed(q, x):
-            shift = path.shift_of(x, q)
-            key = tuple(shift.tolist())
-            if key not in spans:
-                spans[key] = hold_intervals(path.lo, min(path.hi, conv.s_max), path.bad(shift), travel)
-            return spans[key]
+            def allowed(q, x):
+                return cl.allowed_for(x, q, travel, conv.s_max)
+        else:  # jerk limits: the walked path, its jerk between samples (models/hold.py)
+            path = BeltPath(scenario.robot, conv, q_a, s_a, e_l, min(e_r + travel, conv.s_max), j_max=scenario.robot.j_max)
+
+            def allowed(q, x):
+                shift = path.shift_of(x, q)
+                key = tuple(shift.tolist())
+                if key not in spans:
+                    spans[key] = hold_intervals(path.lo, min(path.hi, conv.s_max), path.bad(shift), travel)
+                return spans[key]
 
         if pc.island:
             hit = _intersect(allowed(q_a, s_a), [(e_l, e_r)])
@@ -532,7 +539,9 @@ def _catch_rule(scenario: Scenario, sol: Solution, t0: float) -> Solution:
             # the time-optimal Ruckig motion leaves them: the search's t_r is inf there)
             sol = replace(sol, message=sol.message + f"; its own motion (details['trajectory']) is the approach: {why}")
             delay, why = 0.0, ""
-        if not why and "nlp_status" not in sol.details:  # an NLP answer's hold was checked by its judge
+        if not why and "nlp_status" not in sol.details and not _hold_certified(scenario, sol):
+            # (an NLP answer's hold was checked by its judge; a search answer inside the hold
+            # intervals of its curve is certified by them)
             why = hold_violation(robot, scenario.conveyor, q, sol.s, scenario.grasp_hold,
                                  j_max=robot.j_max if scenario.timing == "ruckig" else None)
     if why:
@@ -546,6 +555,28 @@ def _catch_rule(scenario: Scenario, sol: Solution, t0: float) -> Solution:
                    evaluations=sol.evaluations + extra,
                    message=sol.message + ("; the approach is stretched to meet the object (velocity-matched catch)"
                                           if sol.robot_arrival < sol.catch_time else "; velocity-matched catch"))
+
+
+def _hold_certified(scenario: Scenario, sol: Solution) -> bool:
+    """Is the catch's hold inside the located hold limits of its curve
+    (:class:`~intercept.models.tracking.CurveLimits`; not under jerk limits, where the walked path
+    and its sampled check decide)?"""
+    if scenario.grasp_hold <= 0.0:
+        return True
+    key = sol.details.get("curve_key")
+    if scenario.timing == "ruckig" or key is None:
+        return False
+    from intercept.models.tracking import curve_limits
+
+    am = scenario.arrival_model
+    table, _ = am.table()
+    raw = table.raws.get(tuple(key))
+    if raw is None:
+        return False
+    conv = scenario.conveyor
+    cl = curve_limits(scenario.robot, conv, am.backend, int(key[0]), table.s, raw)
+    spans = cl.allowed_for(sol.s, sol.q, conv.speed * scenario.grasp_hold, conv.s_max)
+    return any(u <= sol.s <= w for u, w in spans)
 
 
 def _meet_exactly(scenario: Scenario, sol: Solution) -> tuple[Solution, int]:

@@ -29,7 +29,8 @@ from intercept.exceptions import InterceptError, InvalidInput
 
 from .analytic_ik import branch_name
 from .dip import AS_IS, DOWN, NEAREST, UP, dip_upper_bound
-from .hold import CATCH_RULES, target_state, target_velocity
+from .hold import CATCH_RULES, target_state, target_velocities, target_velocity
+from .timing.state import state_duration_1, state_durations
 from .arrival_table import DIRECTIONS, ArrivalTable, Piece, TableMixin
 from .robot import Robot
 
@@ -39,6 +40,7 @@ SWIVEL_DIRECTIONS = ("any", "cw", "ccw")
 BRANCH_RULES = ("any", "start")
 TWO_PI = 2.0 * math.pi
 CACHE_SIZE = 4096  # arrival records kept per model (least recently used dropped)
+SCALAR_BATCH = 6  # velocity-matched candidates of one point computed in plain Python up to this many
 IK_CACHE_SIZE = 32  # points whose IK solutions are kept (curves evaluated at the same point share them)
 
 #: A curve of t_r: (branch label, base direction). Label -1: the numeric IK's one branch.
@@ -138,6 +140,11 @@ class ArrivalModel(TableMixin):
         self._rev_l = [bool(x) for x in self._rev]
         self._v_l, self._a_l, self._v2a_l = self._v.tolist(), self._a.tolist(), self._v2a.tolist()
         self._v_over_a_l = self._v_over_a.tolist()
+        # the velocity-matched rule's closed form: an acceleration-limited law from a start
+        # within the velocity limits (else Ruckig, one call per target)
+        v0_ok = v0 is None or bool(np.all(np.abs(np.asarray(v0, dtype=float)) <= self._v))
+        self._state_closed_form = not getattr(timing, "jerk_limited", True) and v0_ok
+        self._v0_l = [0.0] * self.q0.size if v0 is None else np.asarray(v0, dtype=float).tolist()
 
     # ------------------------------------------------------------------ candidates
     def _allowed_labels(self, labels: np.ndarray) -> np.ndarray:
@@ -189,7 +196,7 @@ class ArrivalModel(TableMixin):
             D = np.full(len(sel), 2)
         if len(T) == 0:
             return empty
-        return T, Lk[sel], D, self._durations(T), keep[sel]
+        return T, Lk[sel], D, self._durations(T, Qk, sel), keep[sel]
 
     def candidates_list(self, sols, swivel: str | None = None, label: int | None = None) -> list:
         """:meth:`candidates` in plain Python for the scalar hot path: ``[(target, label,
@@ -198,9 +205,11 @@ class ArrivalModel(TableMixin):
         allowed = None if (self.branch == "any" or self.start_labels is None) else self.start_labels
         lo, hi, q0, rev = self._lo_l, self._hi_l, self._q0_l, self._rev_l
         n = len(q0)
-        out = []
+        out: list = []
+        raws: list = []  # each candidate's IK solution (the velocity-matched batch)
+        batch = self._matched and self._state_closed_form
         ceil, floor = math.ceil, math.floor
-        for q, lab in sols:
+        for q, lab in self._labelled(sols, label):
             if (label is not None and lab != label) or (allowed is not None and lab not in allowed):
                 continue
             target = [0.0] * n
@@ -239,10 +248,49 @@ class ArrivalModel(TableMixin):
                 for direction, base in options:
                     t = list(target)
                     t[0] = base
-                    out.append((t, lab, direction, self._duration_list(t)))
+                    out.append((t, lab, direction, None if batch else self._duration_list(t)))
+                    raws.append(q)
             else:
-                out.append((target, lab, "none", self._duration_list(target)))
+                out.append((target, lab, "none", None if batch else self._duration_list(target)))
+                raws.append(q)
+        if batch and len(out) > SCALAR_BATCH:  # the velocity-matched rule: every candidate in one call
+            raw = np.array(raws, dtype=float)
+            durations = self.matched_durations(np.array([c[0] for c in out]), raw, np.arange(len(out))).tolist()
+            out = [(t, lab, direction, dur) for (t, lab, direction, _), dur in zip(out, durations)]
+        elif batch:  # a few: in plain Python, one Jacobian per IK solution
+            qds: dict = {}
+            for i, (t, lab, direction, _) in enumerate(out):
+                key = id(raws[i])
+                if key not in qds:
+                    qds[key] = self._matched_velocity(raws[i])
+                qd = qds[key]
+                dur = math.inf if qd is None else state_duration_1(
+                    self._q0_l, t, self._v0_l, qd, self._v_l, self._a_l, self._lo_l, self._hi_l)
+                out[i] = (t, lab, direction, dur)
         return out
+
+    def _labelled(self, sols, label: int | None):
+        """``(q, label)`` of the solutions, or with ``label`` given only its solution's, found
+        where it was last time first (labels are computed on demand)."""
+        qs = getattr(sols, "qs", None)
+        if label is None or qs is None:
+            return sols
+        hint = self._label_hint.get(label)
+        if hint is not None and hint < len(qs) and sols.label(hint) == label:
+            return ((qs[hint], label),)
+        for i in range(len(qs)):
+            if sols.label(i) == label:
+                self._label_hint[label] = i
+                return ((qs[i], label),)
+        return ()
+
+    def _matched_velocity(self, q) -> list | None:
+        """``J(q)^+ [v; 0]`` as a list, None where singular or beyond a velocity limit."""
+        qd = target_velocity(self.robot, self.conveyor, q)
+        if qd is None:
+            return None
+        qd = qd.tolist()
+        return None if any(abs(x) > v for x, v in zip(qd, self._v_l)) else qd
 
     def best_trapezoid(self, sols, swivel: str | None = None, label: int | None = None):
         """The fastest candidate ``(target, label, direction, duration [s])`` of
@@ -351,6 +399,28 @@ class ArrivalModel(TableMixin):
             # acceleration pushing on past it, under jerk limits no motion arrives there
             return math.inf
 
+    def matched_durations(self, T, raw=None, rows=None) -> np.ndarray:
+        """:meth:`matched_duration` of every row of ``T`` (m, nq) [s]: under an acceleration-
+        limited law (no jerk limit, a start within the velocity limits) in one batch, the target
+        velocities from one Jacobian per IK solution ``raw[rows]`` (default: the rows of ``T``)
+        and the times to the target states in closed form
+        (:func:`~intercept.models.timing.state.state_durations`, Ruckig's second-order profiles);
+        else one Ruckig call per row."""
+        T = np.asarray(T, dtype=float).reshape(-1, self.q0.size)
+        if self._state_closed_form is False:
+            return np.array([self.matched_duration(row) for row in T], dtype=float).reshape(-1)
+        if raw is None:
+            raw, rows = T, np.arange(len(T))
+        uniq, inverse = np.unique(rows, return_inverse=True)
+        qd_u, ok_u = target_velocities(self.robot, self.conveyor, raw[uniq])
+        qd, ok = qd_u[inverse], ok_u[inverse]
+        with np.errstate(invalid="ignore"):
+            ok &= np.all(np.abs(qd) <= self._v, axis=1)
+        out = np.full(len(T), math.inf)
+        if ok.any():
+            out[ok] = state_durations(self.q0, T[ok], qd[ok], self.v0, self._v, self._a, self._lo, self._hi)
+        return out
+
     def _duration_list(self, target: list) -> float:
         if self._matched:
             return self.matched_duration(target)
@@ -365,9 +435,12 @@ class ArrivalModel(TableMixin):
                 worst = t
         return worst
 
-    def _durations(self, T: np.ndarray) -> np.ndarray:
+    def _durations(self, T: np.ndarray, raw: np.ndarray | None = None, rows: np.ndarray | None = None) -> np.ndarray:
+        """Durations [s] to the targets ``T`` (m, nq); under the velocity-matched rule ``raw[rows]``
+        are their IK solutions before the 2*pi shifts (one Jacobian each, shared by their
+        representatives and directions)."""
         if self._matched:
-            return np.array([self.matched_duration(row) for row in T], dtype=float).reshape(-1)
+            return self.matched_durations(T, raw, rows)
         if self._trapezoid:
             d = np.abs(T - self.q0)
             t = np.where(d < self._v2a, 2.0 * np.sqrt(d / self._a), d / self._v + self._v_over_a)

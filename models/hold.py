@@ -21,7 +21,7 @@ import pinocchio as pin
 
 from .arrival_table import TWO_PI
 
-__all__ = ["CATCH_RULES", "HOLD_STEP", "MAX_HOLD", "target_velocity", "target_state", "follow_belt", "hold_violation", "BeltPath", "hold_intervals", "PATH_STEP"]
+__all__ = ["CATCH_RULES", "HOLD_STEP", "MAX_HOLD", "target_velocity", "target_velocities", "target_state", "follow_belt", "hold_violation", "BeltPath", "hold_intervals", "PATH_STEP"]
 
 #: The catch rules: arrive at rest (the paper's), or moving with the belt.
 CATCH_RULES = ("at-rest", "velocity-matched")
@@ -41,13 +41,18 @@ def _jacobian(robot: Any, q: np.ndarray) -> np.ndarray:
                                     pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
 
 
+#: A square Jacobian counts as singular above this condition number (1-norm).
+SINGULAR_COND = 1e10
+
+
 def _solve(J: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
-    """``J^+ rhs`` (the exact solve for a square J), None if J is singular."""
+    """``J^+ rhs`` (the inverse for a square J), None if J is singular."""
     try:
         if J.shape[0] == J.shape[1]:
-            if np.linalg.cond(J) > 1e10:
+            inv = np.linalg.inv(J)
+            if np.abs(J).sum(axis=0).max() * np.abs(inv).sum(axis=0).max() > SINGULAR_COND:
                 return None
-            return np.linalg.solve(J, rhs)
+            return inv @ rhs
         out, _, rank, _ = np.linalg.lstsq(J, rhs, rcond=None)
         return out if rank == J.shape[0] else None
     except np.linalg.LinAlgError:
@@ -64,6 +69,38 @@ def target_velocity(robot: Any, conveyor: Any, q: Any) -> np.ndarray | None:
     None at a singular configuration."""
     q = np.asarray(q, dtype=float)
     return _solve(_jacobian(robot, q), belt_twist(conveyor))
+
+
+def target_velocities(robot: Any, conveyor: Any, Q: Any) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`target_velocity` for every row of ``Q`` (m, nq) in one batch: ``(qd (m, nq),
+    ok (m,))``, ``ok`` False (and ``qd`` NaN) where the configuration is singular (the same
+    test as :func:`target_velocity`)."""
+    Q = np.asarray(Q, dtype=float)
+    m, nq = Q.shape
+    rhs = belt_twist(conveyor)
+    qd = np.full((m, nq), np.nan)
+    if m == 0:
+        return qd, np.zeros(0, dtype=bool)
+    J = np.empty((m, 6, nq))
+    model, data, fid, frame = robot.model, robot.data, robot.tool_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    for i in range(m):
+        J[i] = pin.computeFrameJacobian(model, data, Q[i], fid, frame)
+    if nq == 6:
+        try:
+            inv = np.linalg.inv(J)
+        except np.linalg.LinAlgError:  # one exactly singular: row by row
+            inv = None
+        if inv is not None:
+            cond = np.abs(J).sum(axis=1).max(axis=1) * np.abs(inv).sum(axis=1).max(axis=1)
+            ok = (cond <= SINGULAR_COND) & np.isfinite(cond)
+            qd[ok] = inv[ok] @ rhs
+            return qd, ok
+    ok = np.zeros(m, dtype=bool)
+    for i in range(m):
+        x = _solve(J[i], rhs)
+        if x is not None:
+            qd[i], ok[i] = x, True
+    return qd, ok
 
 
 def target_state(robot: Any, conveyor: Any, q: Any) -> tuple[np.ndarray, np.ndarray] | None:
