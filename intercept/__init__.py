@@ -6,6 +6,9 @@ Public face::
     sol = plan(Scenario.preset("front-center"))
     print(sol.mode, sol.s, sol.catch_time)
 
+The building blocks of a scenario of one's own (``Robot``, ``Conveyor``, ``ConveyedObject``) are
+importable from here too (they live in ``intercept.models``).
+
 Sub-packages: ``intercept.models`` (robots, belt, IK, timing, scenarios), ``intercept.search``
 (the paper's 1-D searches), ``intercept.optim`` (CasADi formulations).
 """
@@ -29,6 +32,8 @@ from .exceptions import (  # noqa: E402
     SolverNotFound,
     UnknownName,
 )
+from .models.conveyor import ConveyedObject, Conveyor  # noqa: E402
+from .models.robot import Robot  # noqa: E402
 from .models.scenario import Scenario, preset_names  # noqa: E402
 from .planner import METHODS, assess, plan, search_window  # noqa: E402
 from .solution import Mode, PointAssessment, PointMode, Solution, Status  # noqa: E402
@@ -37,6 +42,8 @@ __version__ = "0.1.0"
 
 __all__ = [
     "ConfigurationOutOfLimits",
+    "ConveyedObject",
+    "Conveyor",
     "InterceptError",
     "InvalidInput",
     "InvalidScenario",
@@ -44,6 +51,7 @@ __all__ = [
     "Mode",
     "PointAssessment",
     "PointMode",
+    "Robot",
     "Scenario",
     "ScenarioFileError",
     "Solution",

@@ -128,6 +128,14 @@ def _cmd_solve(args) -> int:
         from .exceptions import InvalidInput
 
         raise InvalidInput(f"--trajectory {args.trajectory!r}: give a .csv or .json file name")
+    if args.events and args.trajectory is None:
+        from .exceptions import InvalidInput
+
+        raise InvalidInput("--events adds samples to the trajectory file: give --trajectory FILE.csv|FILE.json too")
+    if args.trajectory is not None:
+        from .models.trajectory import _check_dt
+
+        _check_dt(args.dt)  # before planning: an NLP may take seconds
     sol = plan(scenario, method=args.method or "newton", tol=args.tol, formulation=args.formulation, solver=args.solver,
                warm_start=args.warm_start, N=args.N)
     if args.trajectory is not None:
@@ -135,9 +143,10 @@ def _cmd_solve(args) -> int:
             from .exceptions import InvalidInput
 
             raise InvalidInput(f"--trajectory: no catch, so no trajectory ({sol.message})")
-        traj = sol.trajectory(args.dt)
+        traj = sol.trajectory(args.dt, events=args.events)
         traj.write(args.trajectory)
-        print(f"trajectory: {len(traj)} samples every {args.dt:g} s to {args.trajectory}", file=sys.stderr)
+        extra = ", the event instants added" if args.events else ""
+        print(f"trajectory: {len(traj)} samples every {args.dt:g} s{extra} to {args.trajectory}", file=sys.stderr)
     if args.json:
         d = sol.to_dict()
         if not args.iterates:
@@ -394,6 +403,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--trajectory", default=None, metavar="FILE.csv|FILE.json",
                    help="write the catch's joint trajectory (approach and wait, sampled every --dt)")
     s.add_argument("--dt", type=float, default=0.004, help="with --trajectory: sampling period [s] (default 0.004: 250 Hz)")
+    s.add_argument("--events", action="store_true",
+                   help="with --trajectory: add the event instants (arrival, catch, ...) as extra samples between the cycles")
     s.set_defaults(func=_cmd_solve)
     pl = sub.add_parser("plot", help="draw t_r, t_o, the admissible region and the search (paper Fig. 3/5)")
     pl.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"preset name or JSON file (default {DEFAULT_SCENARIO})")

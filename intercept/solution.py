@@ -111,12 +111,19 @@ class Solution:
         for k, v in state.items():
             object.__setattr__(self, k, v)
 
-    def trajectory(self, dt: float = 0.004):
+    def trajectory(self, dt: float = 0.004, events: bool = False):
         """The executable motion of this catch, sampled every ``dt`` [s] (default 4 ms, a 250 Hz
         controller cycle): the approach from the start state to ``q`` under the scenario's
         timing law (the synchronised trapezoid, or Ruckig's own trajectory), then the wait at
-        ``q`` until ``catch_time``. A :class:`~intercept.models.trajectory.JointTrajectory`
-        (``t``, ``q``, ``qd``, ``qdd``, ``tool``, ``phase``; ``write("file.csv" | "file.json")``).
+        ``q`` until ``catch_time`` (or, velocity-matched, the hold on the belt). A
+        :class:`~intercept.models.trajectory.JointTrajectory` (``t``, ``q``, ``qd``, ``qdd``,
+        ``tool``, ``phase``, ``events``; ``write("file.csv" | "file.json")``).
+
+        The samples are exactly ``t_now + k * dt`` and the end of the motion (one setpoint per
+        controller cycle); the instants where the motion changes (``arrival``, ``catch``,
+        ``hold_end``, ``approach_start`` after a start wait) are in ``events`` [s], and
+        ``events=True`` adds them as extra samples (e.g. for a ROS ``JointTrajectory``, whose
+        points need not be evenly spaced).
 
         Raises:
             InvalidInput: no catch, no scenario attached (a Solution built by hand), or a bad ``dt``.
@@ -129,9 +136,11 @@ class Solution:
         if self.scenario is None:
             raise InvalidInput("this Solution carries no scenario (plan() attaches the one it planned; a pickled "
                                "copy drops it): use intercept.models.trajectory.catch_trajectory(scenario, ...)")
+        if not isinstance(events, (bool, np.bool_)):
+            raise InvalidInput(f"events = {events!r} must be True or False")
         own = self.details.get("trajectory") if self.details.get("formulation") == "trajectory" else None
         return catch_trajectory(self.scenario, self.q, min(self.robot_arrival, self.catch_time), self.catch_time, dt,
-                                s=self.s, own=own)
+                                s=self.s, own=own, events=bool(events))
 
     def to_dict(self) -> dict:
         """JSON-ready dict (numpy arrays become lists, non-finite floats become null)."""

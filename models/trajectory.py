@@ -5,6 +5,11 @@ sampled at a controller's cycle.
 (the synchronised trapezoid of :func:`~intercept.models.timing.synchronised_trapezoid` for the
 trapezoid law, Ruckig's own trajectory for the Ruckig law), then, when the robot is early, the wait
 at the target until the catch time. The tool position of every sample is Pinocchio's FK.
+
+The samples lie exactly on the controller's grid ``t_now + k * dt`` (the last one at the end of
+the motion, after a possibly shorter step); the instants where the motion changes (arrival,
+catch, end of the hold, end of a start wait) are in :attr:`JointTrajectory.events`, and
+``events=True`` adds them as extra samples.
 """
 
 from __future__ import annotations
@@ -12,9 +17,10 @@ from __future__ import annotations
 import csv
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from types import MappingProxyType
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -22,9 +28,16 @@ from intercept.exceptions import InvalidInput
 
 from .timing import synchronised_trapezoid
 
-__all__ = ["JointTrajectory", "catch_trajectory", "matched_approach", "MAX_SAMPLES"]
+__all__ = ["JointTrajectory", "catch_trajectory", "matched_approach", "MAX_SAMPLES", "MAX_DT", "EVENTS"]
 
 MAX_SAMPLES = 1_000_000  # samples of one trajectory (dt = 1e-5 s over 10 s)
+#: Longest sampling period [s]: robot controllers run at 1-20 ms cycles (a few at 0.1 s); a dt
+#: of seconds is a period in ms typed as s (--dt 4 for 4 ms).
+MAX_DT = 1.0
+#: The events of a trajectory, in the order they happen: the end of a start wait (the approach
+#: begins; velocity-matched catches that start later), the robot at the target, the catch, the
+#: end of the hold after a velocity-matched catch.
+EVENTS = ("approach_start", "arrival", "catch", "hold_end")
 
 
 @dataclass(frozen=True, eq=False)
@@ -32,19 +45,27 @@ class JointTrajectory:
     """A sampled joint trajectory (arrays frozen).
 
     Attributes:
-        t: sample times [s] on the scenario's clock, from ``t_now`` to the catch: every multiple of
-            ``dt`` after ``t_now``, plus the arrival and the catch instants exactly.
+        t: sample times [s] on the scenario's clock: exactly ``t_now + k * dt`` for
+            ``k = 0, 1, ...`` up to the end of the motion, and the end itself as the last sample
+            (the step to it possibly shorter than ``dt``). With ``events=True`` the instants of
+            :attr:`events` are extra samples between them.
         q, qd, qdd: joint positions [rad] (m for prismatic joints), velocities, accelerations,
             shape ``(len(t), nq)``.
         tool: tool position [m] of each sample, ``(len(t), 3)``.
         phase: per sample, ``"approach"`` (moving to the target, the catch instant included
             under the velocity-matched rule), ``"wait"`` (at rest at the target until the object
-            arrives; at-rest rule) or ``"hold"`` (following the object on the belt after a
-            velocity-matched catch).
+            arrives; at-rest rule), ``"start-wait"`` (at rest at the start pose before a
+            velocity-matched approach that starts later) or ``"hold"`` (following the object on
+            the belt after a velocity-matched catch).
         dt: the sampling period [s].
         joint_names: the robot's joint names.
         arrival, catch: when the robot reaches the target and when the catch happens [s].
         timing: the timing law ("trapezoid" or "ruckig").
+        events: the exact instants [s] where the motion changes, by name (:data:`EVENTS`, those
+            that happen: ``arrival`` and ``catch`` always, ``approach_start`` after a start wait,
+            ``hold_end`` after a hold), whether or not they are samples.
+        t_now: the start of the motion [s] (the first sample).
+        with_events: True if the event instants were added as samples (``events=True``).
     """
 
     t: np.ndarray
@@ -58,23 +79,36 @@ class JointTrajectory:
     arrival: float
     catch: float
     timing: str
+    events: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
+    t_now: float = 0.0
+    with_events: bool = False
 
     def __len__(self) -> int:
         return int(self.t.size)
 
-    def to_dict(self) -> dict:
-        """JSON-ready: ``units``, ``joint_names``, ``dt``, ``arrival``, ``catch``, ``timing`` and
-        the sample arrays as lists (``t``, ``q``, ``qd``, ``qdd``, ``tool``, ``phase``)."""
+    def metadata(self) -> dict:
+        """What is not a sample: ``units``, ``joint_names``, ``t_now``, ``dt``, ``grid`` (how the
+        samples were placed), ``arrival``, ``catch``, ``events``, ``timing``."""
+        grid = "t_now + k*dt, the last sample at the end" + (", event instants added" if self.with_events else "")
         return {
-            "units": {"t": "s", "q": "rad", "qd": "rad/s", "qdd": "rad/s^2", "tool": "m", "dt": "s"},
-            "joint_names": list(self.joint_names), "dt": self.dt, "arrival": self.arrival, "catch": self.catch,
-            "timing": self.timing, "t": self.t.tolist(), "q": self.q.tolist(), "qd": self.qd.tolist(),
+            "units": {"t": "s", "q": "rad", "qd": "rad/s", "qdd": "rad/s^2", "tool": "m", "dt": "s", "events": "s"},
+            "joint_names": list(self.joint_names), "t_now": self.t_now, "dt": self.dt, "grid": grid,
+            "arrival": self.arrival, "catch": self.catch, "events": dict(self.events), "timing": self.timing,
+        }
+
+    def to_dict(self) -> dict:
+        """JSON-ready: :meth:`metadata` and the sample arrays as lists (``t``, ``q``, ``qd``,
+        ``qdd``, ``tool``, ``phase``)."""
+        return {
+            **self.metadata(), "t": self.t.tolist(), "q": self.q.tolist(), "qd": self.qd.tolist(),
             "qdd": self.qdd.tolist(), "tool": self.tool.tolist(), "phase": list(self.phase),
         }
 
     def write(self, path: str | Path) -> Path:
-        """Write the samples to ``path``: ``.csv`` (one row per sample, a header naming every
-        column with its unit) or ``.json`` (:meth:`to_dict`).
+        """Write the samples to ``path``: ``.csv`` (``#`` comment lines with the metadata, the
+        events among them, one per line as ``# event <name> [s]: <time>``; then a header naming
+        every column with its unit and one row per sample; ``numpy.loadtxt`` and
+        ``pandas.read_csv(comment="#")`` skip the comments) or ``.json`` (:meth:`to_dict`).
 
         Raises:
             InvalidInput: another extension.
@@ -86,10 +120,15 @@ class JointTrajectory:
             return path
         if ext != ".csv":
             raise InvalidInput(f"trajectory file {str(path)!r}: give a .csv or .json file name")
+        meta = self.metadata()
         names = list(self.joint_names)
         header = (["t [s]"] + [f"q_{n} [rad]" for n in names] + [f"qd_{n} [rad/s]" for n in names]
                   + [f"qdd_{n} [rad/s^2]" for n in names] + ["tool_x [m]", "tool_y [m]", "tool_z [m]", "phase"])
         with path.open("w", newline="") as f:
+            f.write(f"# intercept joint trajectory, timing {self.timing}; samples at {meta['grid']}\n")
+            f.write(f"# t_now [s]: {self.t_now!r}\n# dt [s]: {self.dt!r}\n")
+            for name, when in self.events.items():
+                f.write(f"# event {name} [s]: {when!r}\n")
             w = csv.writer(f)
             w.writerow(header)
             for k in range(len(self)):
@@ -104,15 +143,36 @@ def _check_dt(dt: Any) -> float:
     dt = float(dt)
     if not (dt > 0.0 and math.isfinite(dt)):
         raise InvalidInput(f"dt = {dt!r} s must be a positive finite sampling period")
+    if dt > MAX_DT:
+        raise InvalidInput(f"dt = {dt!r} s is longer than any controller cycle (at most {MAX_DT:g} s): "
+                           f"dt is in s (4 ms is 0.004)")
     return dt
 
 
-def _grid(t0: float, t_end: float, dt: float, instants) -> np.ndarray:
+def _same_instant(t_end: float, dt: float) -> float:
+    """Two instants closer than this [s] are one sample: far below any cycle, above rounding."""
+    return max(1e-12, 1e-9 * dt, 8.0 * math.ulp(t_end))
+
+
+def _grid(t0: float, t_end: float, dt: float, instants=()) -> np.ndarray:
+    """``t0 + k * dt`` for every k with a time before ``t_end``, then ``t_end`` (a grid point
+    within :func:`_same_instant` of it is that end), plus ``instants`` inside ``[t0, t_end]``
+    that are not already samples (``events=True``)."""
+    tol = _same_instant(t_end, dt)
     n = int(math.floor((t_end - t0) / dt + 1e-9)) + 1
     if n + 2 + len(instants) > MAX_SAMPLES:
         raise InvalidInput(f"dt = {dt!r} s gives {n} samples over {t_end - t0:.6g} s (at most {MAX_SAMPLES}): use a larger dt")
     grid = t0 + dt * np.arange(n)
-    return np.unique(np.concatenate([grid[grid < t_end - 1e-12], list(instants), [t_end]]))
+    t = np.concatenate([grid[grid < t_end - tol], [t_end]])
+    for x in sorted(instants):
+        if t0 - tol <= x <= t_end + tol and np.min(np.abs(t - x)) > tol:
+            t = np.insert(t, int(np.searchsorted(t, x)), x)
+    return t
+
+
+def _events(**when) -> Mapping[str, float]:
+    """The events that happen (``None``: not), in :data:`EVENTS` order, read-only."""
+    return MappingProxyType({k: float(when[k]) for k in EVENTS if when.get(k) is not None})
 
 
 def _leaves_limits(robot: Any, traj: Any) -> str:
@@ -200,7 +260,7 @@ class _OwnMotion:
 
 
 def _matched_trajectory(scenario: Any, q_target: Any, arrival: float, catch: float, dt: float, s: float | None,
-                        own: dict | None = None) -> JointTrajectory:
+                        own: dict | None = None, events: bool = False) -> JointTrajectory:
     from .hold import follow_belt
 
     robot, conv = scenario.robot, scenario.conveyor
@@ -220,9 +280,14 @@ def _matched_trajectory(scenario: Any, q_target: Any, arrival: float, catch: flo
     if traj is None:
         raise InvalidInput(why)
     hold = float(scenario.grasp_hold)
-    t = _grid(t0, catch + hold, dt, [catch] + ([t0 + delay] if delay > 0 else []))
+    t_end = catch + hold
+    when = _events(approach_start=t0 + delay if delay > 0 else None, arrival=catch, catch=catch,
+                   hold_end=t_end if hold > 0.0 else None)
+    t = _grid(t0, t_end, dt, list(when.values()) if events else ())
+    tol = _same_instant(t_end, dt)
     tau = t - t0
-    approach = t <= catch
+    at_catch = np.abs(t - catch) <= tol  # the catch instant, where sampled: the target state exactly
+    approach = (t < catch) | at_catch
     nq = robot.nq
     q, qd, qdd = np.zeros((t.size, nq)), np.zeros((t.size, nq)), np.zeros((t.size, nq))
     for k in np.nonzero(approach)[0]:
@@ -231,20 +296,20 @@ def _matched_trajectory(scenario: Any, q_target: Any, arrival: float, catch: flo
             continue
         p, v, a = traj.at_time(min(float(tau[k]) - delay, traj.duration))
         q[k], qd[k], qdd[k] = p, v, a
-    k_c = int(np.nonzero(approach)[0][-1])  # the catch instant: the target state exactly
-    q[k_c], qd[k_c] = qf, qd_f
+    q[at_catch], qd[at_catch] = qf, qd_f  # its acceleration: the approach's end
     if hold > 0.0:
-        after = t >= catch
-        out = follow_belt(robot, conv, qf, s, t[after] - catch)
-        if out[0] is None:
-            raise InvalidInput(f"the hold cannot be followed: {out[1]}")
-        Qh, Vh, Ah = out
-        q[after], qd[after] = Qh, Vh
-        qdd[after & ~approach] = Ah[1:]  # the catch sample keeps the approach's end (zero) acceleration
+        after = ~approach
+        if after.any():
+            # the walk along the belt starts at the catch (tau 0) whether or not it is a sample
+            out = follow_belt(robot, conv, qf, s, np.concatenate([[0.0], t[after] - catch]))
+            if out[0] is None:
+                raise InvalidInput(f"the hold cannot be followed: {out[1]}")
+            Qh, Vh, Ah = out
+            q[after], qd[after], qdd[after] = Qh[1:], Vh[1:], Ah[1:]
     tool = np.array([robot.tool_position(row) for row in q])
-    phase = tuple("hold" if tk > catch + 1e-12 else "start-wait" if tk < t0 + delay - 1e-12 else "approach" for tk in t)
+    phase = tuple("hold" if not a else "start-wait" if tk < t0 + delay - tol else "approach" for tk, a in zip(t, approach))
     return JointTrajectory(_freeze(t), _freeze(q), _freeze(qd), _freeze(qdd), _freeze(tool), phase, dt,
-                           tuple(robot.joint_names), catch, catch, scenario.timing)
+                           tuple(robot.joint_names), catch, catch, scenario.timing, when, t0, bool(events))
 
 
 def _freeze(a: np.ndarray) -> np.ndarray:
@@ -254,9 +319,13 @@ def _freeze(a: np.ndarray) -> np.ndarray:
 
 
 def catch_trajectory(scenario: Any, q_target: Any, arrival: float, catch: float, dt: float = 0.004,
-                     s: float | None = None, own: dict | None = None) -> JointTrajectory:
+                     s: float | None = None, own: dict | None = None, *, events: bool = False) -> JointTrajectory:
     """The sampled motion of a catch: from the scenario's start state at ``t_now`` to
     ``q_target`` by ``arrival`` [s] under its timing law, then at rest until ``catch`` [s].
+
+    Samples at exactly ``t_now + k * dt`` [s] and at the end of the motion (the catch, or the
+    end of the hold); ``events=True`` adds the instants of :attr:`JointTrajectory.events`
+    (arrival, catch, ...) as samples too.
 
     Under the scenario's ``catch="velocity-matched"`` rule the approach ends exactly at
     ``catch`` (``arrival`` must equal it) in the target state ``(q_target, J^+ [v_belt; 0])``:
@@ -270,23 +339,21 @@ def catch_trajectory(scenario: Any, q_target: Any, arrival: float, catch: float,
     velocity-matched approach where Ruckig's does not fit.
 
     Raises:
-        InvalidInput: ``dt`` not a positive finite number, more than :data:`MAX_SAMPLES` samples,
-            ``arrival`` not between ``t_now`` and ``catch`` (velocity-matched: not equal to it),
-            or a velocity-matched approach or hold that cannot be executed (the message says why).
+        InvalidInput: ``dt`` not a positive finite number of at most :data:`MAX_DT` s, more than
+            :data:`MAX_SAMPLES` samples, ``arrival`` not between ``t_now`` and ``catch``
+            (velocity-matched: not equal to it), or a velocity-matched approach or hold that
+            cannot be executed (the message says why).
     """
     if getattr(scenario, "catch", "at-rest") == "velocity-matched":
-        return _matched_trajectory(scenario, q_target, float(arrival), float(catch), _check_dt(dt), s, own)
+        return _matched_trajectory(scenario, q_target, float(arrival), float(catch), _check_dt(dt), s, own, bool(events))
     dt = _check_dt(dt)
     t0 = float(scenario.t_now)
     arrival, catch = float(arrival), float(catch)
     if not (t0 - 1e-12 <= arrival <= catch + 1e-12):
         raise InvalidInput(f"arrival {arrival!r} s must lie between t_now {t0!r} s and the catch {catch!r} s")
     arrival = min(max(arrival, t0), catch)
-    n = int(math.floor((catch - t0) / dt + 1e-9)) + 1
-    if n + 2 > MAX_SAMPLES:
-        raise InvalidInput(f"dt = {dt!r} s gives {n} samples over {catch - t0:.6g} s (at most {MAX_SAMPLES}): use a larger dt")
-    grid = t0 + dt * np.arange(n)
-    t = np.unique(np.concatenate([grid[grid < catch - 1e-12], [arrival, catch]]))
+    when = _events(arrival=arrival, catch=catch)
+    t = _grid(t0, catch, dt, list(when.values()) if events else ())
     robot = scenario.robot
     nq = robot.nq
     qf = np.asarray(q_target, dtype=float)
@@ -314,4 +381,4 @@ def catch_trajectory(scenario: Any, q_target: Any, arrival: float, catch: float,
     tool = np.array([robot.tool_position(row) for row in q])
     phase = tuple("approach" if tk < duration - 1e-12 else "wait" for tk in tau)
     return JointTrajectory(_freeze(t), _freeze(q), _freeze(qd), _freeze(qdd), _freeze(tool), phase, dt,
-                           tuple(robot.joint_names), arrival, catch, scenario.timing)
+                           tuple(robot.joint_names), arrival, catch, scenario.timing, when, t0, bool(events))

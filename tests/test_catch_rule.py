@@ -180,7 +180,7 @@ def test_velocity_matched_trajectory(timing):
         sol = plan(sc)
         if not sol.found:
             continue
-        tr = sol.trajectory(0.004)
+        tr = sol.trajectory(0.004, events=True)  # the catch instant sampled too
         r = sc.robot
         data = r.model.createData()
         assert tr.t[0] == sc.t_now
@@ -350,7 +350,7 @@ def test_at_rest_trajectory_on_random_scenarios(timing):
         sol = plan(sc)
         if not sol.found:
             continue
-        tr = sol.trajectory(0.004)
+        tr = sol.trajectory(0.004, events=True)  # the arrival instant sampled too
         r = sc.robot
         assert tr.t[0] == sc.t_now and tr.t[-1] == sol.catch_time
         np.testing.assert_allclose(tr.q[0], sc.q0, atol=1e-12)

@@ -89,24 +89,36 @@ def test_a_waiting_catch_holds_the_target_until_the_object_arrives():
     assert sol.mode.value == "waiting" and sol.robot_arrival < sol.catch_time
     tr = sol.trajectory()
     wait = np.array([p == "wait" for p in tr.phase])
-    assert wait.sum() >= 10 and tr.t[wait][0] == pytest.approx(sol.robot_arrival)
+    assert tr.events["arrival"] == sol.robot_arrival and tr.events["catch"] == sol.catch_time
+    assert wait.sum() >= 10 and 0.0 <= tr.t[wait][0] - sol.robot_arrival < tr.dt  # the first cycle after it
     np.testing.assert_allclose(tr.q[wait], np.tile(sol.q, (wait.sum(), 1)), atol=1e-12)
     assert np.all(tr.qd[wait] == 0.0) and np.all(tr.qdd[wait] == 0.0)
+    ev = sol.trajectory(events=True)  # the arrival instant as an extra sample, where the wait begins
+    wait = np.array([p == "wait" for p in ev.phase])
+    assert len(ev) == len(tr) + 1 and ev.t[wait][0] == sol.robot_arrival
 
 
 def test_files_round_trip(tmp_path):
     sol = plan(Scenario.preset("front-center"))
     tr = sol.trajectory()
     with tr.write(tmp_path / "t.csv").open() as f:
-        rows = list(csv.reader(f))
+        lines = f.read().splitlines()
+    comments = [x for x in lines if x.startswith("#")]
+    assert lines[:len(comments)] == comments  # the metadata first
+    assert f"# event arrival [s]: {sol.robot_arrival!r}" in comments and f"# event catch [s]: {sol.catch_time!r}" in comments
+    assert "# dt [s]: 0.004" in comments
+    rows = list(csv.reader(lines[len(comments):]))
     header = rows[0]
     assert header[0] == "t [s]" and header[1] == "q_shoulder_pan_joint [rad]" and header[-1] == "phase"
     assert "qdd_wrist_3_joint [rad/s^2]" in header and "tool_z [m]" in header
     data = np.array([[float(x) for x in r[:-1]] for r in rows[1:]])
     np.testing.assert_array_equal(data[:, 0], tr.t)
     np.testing.assert_array_equal(data[:, 1:7], tr.q)
+    np.testing.assert_array_equal(np.loadtxt(tmp_path / "t.csv", delimiter=",", skiprows=len(comments) + 1,
+                                             usecols=range(len(header) - 1)), data)  # numpy skips the comments
     d = json.loads(tr.write(tmp_path / "t.json").read_text())
     assert d["units"]["qd"] == "rad/s" and len(d["t"]) == len(tr) and d["phase"][0] == "approach"
+    assert d["events"] == {"arrival": sol.robot_arrival, "catch": sol.catch_time} and d["t_now"] == 0.0
     with pytest.raises(InvalidInput, match=".csv or .json"):
         tr.write(tmp_path / "t.txt")
 
@@ -116,6 +128,10 @@ def test_bad_dt_and_no_catch_are_clear_errors():
     for dt in (0, -1, float("nan"), float("inf"), "4ms", True):
         with pytest.raises(InvalidInput, match="dt"):
             sol.trajectory(dt)
+    with pytest.raises(InvalidInput, match=r"dt = 4.0 s is longer than any controller cycle .* dt is in s \(4 ms is 0.004\)"):
+        sol.trajectory(4)  # 4 ms typed as 4
+    with pytest.raises(InvalidInput, match="events"):
+        sol.trajectory(0.004, events="yes")
     with pytest.raises(InvalidInput, match="samples"):
         sol.trajectory(1e-9)
     none = plan(Scenario.preset("too-fast"))
@@ -156,3 +172,74 @@ def test_synchronised_trapezoid_given_too_little_time_is_a_consistent_triangle()
     q, qd, qdd = synchronised_trapezoid(q0, q1, T, v, a, tau)
     assert q[-1, 0] == 2.0 and np.all(np.diff(q[:, 0]) >= -1e-15)  # monotone, no jump
     np.testing.assert_allclose(np.trapezoid(qd[:, 0], tau), 2.0, atol=1e-5)  # velocities integrate to it
+
+
+# ------------------------------------------------------------------ the controller's grid (issue 21, item 1)
+def _check_grid(tr, t_now, dt, t_end):
+    """Every sample but the last exactly at t_now + k*dt, the last at the end, a step of at most dt to it."""
+    k = np.arange(len(tr) - 1)
+    np.testing.assert_array_equal(tr.t[:-1], t_now + dt * k)
+    assert tr.t[-1] == t_end and 0.0 < tr.t[-1] - tr.t[-2] <= dt
+    assert len(tr) == int(math.ceil((t_end - t_now) / dt - 1e-9)) + 1  # no cycle skipped, none added
+
+
+def test_at_rest_samples_are_on_the_grid_and_events_exact():
+    sc = Scenario.preset("front-center")  # the issue's case: 0.480, then 0.483177 and 0.483212 were inserted
+    sol = plan(sc)
+    tr = sol.trajectory(dt=0.004)
+    _check_grid(tr, sc.t_now, 0.004, sol.catch_time)
+    assert dict(tr.events) == {"arrival": sol.robot_arrival, "catch": sol.catch_time}
+    assert sol.robot_arrival not in tr.t and tr.t[-2] == 0.48  # 0.480, then the catch
+    assert tr.phase[-2] == "approach" and tr.phase[-1] == "wait"
+    ev = sol.trajectory(dt=0.004, events=True)
+    np.testing.assert_array_equal(ev.t, np.sort(np.append(tr.t, sol.robot_arrival)))
+    k = int(np.nonzero(ev.t == sol.robot_arrival)[0][0])
+    np.testing.assert_allclose(ev.q[k], sol.q, atol=1e-12)  # at the target, at rest, exactly then
+    np.testing.assert_allclose(ev.qd[k], 0.0, atol=1e-12)
+    same = np.isin(ev.t, tr.t)
+    np.testing.assert_array_equal(ev.q[same], tr.q)  # the grid samples are the same either way
+
+
+@pytest.mark.parametrize("timing", ["trapezoid", "ruckig"])
+def test_velocity_matched_samples_are_on_the_grid_through_the_hold(timing):
+    # the issue's front-end velocity-matched case: 0.876, 0.880, then 0.884 was missing
+    sc = Scenario.preset("front-end").replace(catch="velocity-matched", grasp_hold=0.3, timing=timing)
+    sol = plan(sc)
+    tr = sol.trajectory(dt=0.004)
+    end = sol.catch_time + 0.3
+    _check_grid(tr, sc.t_now, 0.004, end)
+    assert dict(tr.events) == {"arrival": sol.catch_time, "catch": sol.catch_time, "hold_end": end}
+    for t in (0.876, 0.880, 0.884):
+        assert t in tr.t
+    hold = np.array(tr.phase) == "hold"
+    assert np.all(tr.t[hold] > sol.catch_time) and np.all(tr.t[~hold] < sol.catch_time)
+    r = sc.robot
+    for i in np.nonzero(hold)[0][::10]:  # on the object, by Pinocchio's FK, at the grid's instants
+        on_object = sc.conveyor.grasp_position(sc.object_position(float(tr.t[i])))
+        np.testing.assert_allclose(r.fk(tr.q[i]).translation, on_object, atol=1e-6)
+    ev = sol.trajectory(dt=0.004, events=True)
+    assert len(ev) == len(tr) + 1  # the catch (= arrival); the hold's end is the last sample anyway
+    k = int(np.nonzero(ev.t == sol.catch_time)[0][0])
+    np.testing.assert_allclose(ev.q[k], sol.q, atol=1e-12)
+    J = r.model.createData()
+    import pinocchio as pin
+
+    Jac = pin.computeFrameJacobian(r.model, J, ev.q[k], r.tool_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    np.testing.assert_allclose((Jac @ ev.qd[k])[:3], sc.conveyor.direction * sc.conveyor.speed, atol=1e-6)
+    assert ev.phase[k] == "approach" and ev.phase[k + 1] == "hold"
+
+
+def test_a_start_wait_has_its_event():
+    from intercept import ConveyedObject
+
+    sc = Scenario.preset("front-center").replace(obj=ConveyedObject(-8000.0, 0.0), catch="velocity-matched")
+    sol = plan(sc)
+    tr = sol.trajectory(dt=1.0)  # ~2.5 h of motion, the longest cycle accepted
+    _check_grid(tr, sc.t_now, 1.0, sol.catch_time)
+    start = sc.t_now + sol.details["start_delay"]
+    assert list(tr.events) == ["approach_start", "arrival", "catch"] and tr.events["approach_start"] == start
+    waiting = np.array(tr.phase) == "start-wait"
+    assert np.all(tr.t[waiting] < start) and np.all(tr.t[~waiting] >= start)
+    np.testing.assert_array_equal(tr.q[waiting], np.tile(sc.q0, (waiting.sum(), 1)))
+    ev = sol.trajectory(dt=1.0, events=True)
+    assert start in ev.t and ev.t[-1] == sol.catch_time and len(ev) == len(tr) + 1  # the catch is the end
