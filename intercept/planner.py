@@ -187,7 +187,7 @@ def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, d
     tracking window (in a cell where the representative switches, under both). The piece's exact
     ends are located for it (evaluations, counted, once per table)."""
     from intercept.models.hold import BeltPath, hold_intervals
-    from intercept.models.tracking import curve_limits
+    from intercept.models.hold_limits import curve_limits
 
     conv = scenario.conveyor
     travel = conv.speed * scenario.grasp_hold
@@ -214,7 +214,7 @@ def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, d
     else:
         spans: dict = {}
         if scenario.timing != "ruckig":
-            # the limits along the IK curve itself, once per robot, belt and curve (models/tracking.py)
+            # the limits along the IK curve itself, once per robot, belt and curve (models/hold_limits.py)
             cl = curve_limits(scenario.robot, conv, am.backend, pc.key[0], table.s, table.raws[pc.key])
 
             def allowed(q, x):
@@ -559,14 +559,14 @@ def _catch_rule(scenario: Scenario, sol: Solution, t0: float) -> Solution:
 
 def _hold_certified(scenario: Scenario, sol: Solution) -> bool:
     """Is the catch's hold inside the located hold limits of its curve
-    (:class:`~intercept.models.tracking.CurveLimits`; not under jerk limits, where the walked path
+    (:class:`~intercept.models.hold_limits.CurveLimits`; not under jerk limits, where the walked path
     and its sampled check decide)?"""
     if scenario.grasp_hold <= 0.0:
         return True
     key = sol.details.get("curve_key")
     if scenario.timing == "ruckig" or key is None:
         return False
-    from intercept.models.tracking import curve_limits
+    from intercept.models.hold_limits import curve_limits
 
     am = scenario.arrival_model
     table, _ = am.table()
