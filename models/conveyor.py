@@ -130,6 +130,12 @@ class Conveyor:
             arr.setflags(write=False)  # frozen: a cached answer can never go stale
         object.__setattr__(self, "_rotation", rotation)
 
+    def __setstate__(self, state: dict) -> None:  # unpickled: its arrays read-only again
+        for v in state.values():
+            if isinstance(v, np.ndarray):
+                v.setflags(write=False)
+        self.__dict__.update(state)
+
     def point(self, s: float) -> np.ndarray:
         """Belt point at coordinate ``s`` [m], in [m] in the base frame."""
         return self.origin + float(s) * self.direction

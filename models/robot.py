@@ -34,6 +34,18 @@ MAX_URDF_BYTES = 50_000_000
 __all__ = ["Robot", "ROBOTS_DIR", "shipped_robots"]
 
 ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
+#: A URDF path starting with this names a URDF shipped with the package (ROS style).
+SHIPPED_PREFIX = "package://intercept/robots/"
+
+
+def shipped_urdf(text: str, error=InvalidInput) -> Path:
+    """The file of ``package://intercept/robots/NAME.urdf``, else ``error`` listing the shipped ones."""
+    rel = text[len(SHIPPED_PREFIX):]
+    urdf = ROBOTS_DIR / rel
+    if not rel or "/" in rel or "\\" in rel or not urdf.is_file():
+        shipped = ", ".join(f"{SHIPPED_PREFIX}{p.name}" for p in sorted(ROBOTS_DIR.glob("*.urdf")))
+        raise error(f"no shipped URDF {text!r}; shipped: {shipped}")
+    return urdf
 
 
 def shipped_robots() -> tuple[str, ...]:
@@ -50,12 +62,14 @@ LIMIT_RANGES = {
 }
 
 
-def _limit_vector(values, n: int, what: str, *, allow_inf: bool = False) -> np.ndarray:
+def _limit_vector(values, n: int, what: str, *, allow_inf: bool = False, arm=None) -> np.ndarray:
     if isinstance(values, (bool, np.bool_)):
         raise InvalidInput(f"{what} must be a number or a list of {n} numbers, got {values!r}")
     arr = float_vector(values, what, f"a number or a list of {n} numbers")
     if arr.size == 1:
         arr = np.full(n, float(arr[0]))
+    elif arm is not None:
+        arr = arm(arr)
     if arr.size != n:
         raise InvalidInput(f"{what} must have {n} entries (one per joint), got {arr.size}")
     lo, hi = LIMIT_RANGES.get(what, (0.0, math.inf))
@@ -167,16 +181,6 @@ class Robot:
                 f"robot model {model.name!r}: joint {built_mimic[0]!r} is a pinocchio mimic joint; build the model "
                 "without mimic joints (Robot.from_urdf does), mimic joints that move the tool are not supported"
             )
-        if model.nq != model.nv:
-            raise InvalidScenario(
-                f"robot model {model.name!r} has nq={model.nq} != nv={model.nv}: only revolute and "
-                "prismatic joints with limits are supported (no continuous or floating joints)"
-            )
-        if model.nq < 2:
-            raise InvalidScenario(
-                f"robot model {model.name!r} has {model.nq} joint(s): a robot arm for a 6-D grasp pose needs "
-                "at least 2 (6 for an arbitrary pose)"
-            )
         if not model.existFrame(tool_frame):
             known = [f.name for f in model.frames]
             raise UnknownName("frame", tool_frame, known)
@@ -187,6 +191,30 @@ class Robot:
                 f"robot model {model.name!r}: joint {moving[0]!r} is a mimic joint (URDF <mimic>) that moves the tool "
                 f"frame {tool_frame!r}; mimic joints on the tool's chain are not supported (the coupling would make "
                 "the IK and the timing wrong): remove the <mimic> tag to treat it as a free joint"
+            )
+        self.source_model = model  # as given (pickled: the robot is rebuilt from it)
+        self._mimic = tuple(mimic)
+        #: Joints that do not move the tool frame (a gripper's fingers): held at their neutral
+        #: value (Pinocchio's reduced model) and given no values.
+        self.held_joints = tuple(model.names[j] for j in range(1, model.njoints) if j not in chain)
+        full_nq = model.nq if model.nq == model.nv else None  # a value per URDF joint is read too
+        if self.held_joints:
+            held = [model.getJointId(n) for n in self.held_joints]
+            reduced = pin.buildReducedModel(model, held, pin.neutral(model))
+            kept = [model.joints[model.getJointId(n)].idx_q for n in reduced.names[1:]]
+            model = reduced
+        else:
+            kept = list(range(model.nq))
+        self._full_nq, self._kept = full_nq, np.array(kept, dtype=int)
+        if model.nq != model.nv:
+            raise InvalidScenario(
+                f"robot model {model.name!r} has nq={model.nq} != nv={model.nv}: only revolute and "
+                "prismatic joints with limits are supported (no continuous or floating joints)"
+            )
+        if model.nq < 2:
+            raise InvalidScenario(
+                f"robot model {model.name!r} has {model.nq} joint(s) moving the tool frame {tool_frame!r}: a robot arm "
+                "for a 6-D grasp pose needs at least 2 (6 for an arbitrary pose)"
             )
         self.model = model
         self._local = threading.local()  # one pinocchio.Data per thread (plans may run in threads)
@@ -199,8 +227,8 @@ class Robot:
         self.joint_names = tuple(model.names[1:])
         lo = model.lowerPositionLimit if q_lower is None else q_lower
         hi = model.upperPositionLimit if q_upper is None else q_upper
-        self.q_lower = float_vector(lo, "q_lower", f"a list of {n} joint positions")
-        self.q_upper = float_vector(hi, "q_upper", f"a list of {n} joint positions")
+        self.q_lower = self.arm_values(float_vector(lo, "q_lower", f"a list of {n} joint positions"))
+        self.q_upper = self.arm_values(float_vector(hi, "q_upper", f"a list of {n} joint positions"))
         if self.q_lower.size != n or self.q_upper.size != n:
             raise InvalidInput(
                 f"joint position limits must have {n} entries, got q_lower {self.q_lower.size}, q_upper {self.q_upper.size}"
@@ -213,9 +241,9 @@ class Robot:
                 )
         self.q_lower.setflags(write=False)
         self.q_upper.setflags(write=False)
-        self.v_max = _limit_vector(model.velocityLimit if v_max is None else v_max, n, "velocity limits")
-        self.a_max = _limit_vector(a_max, n, "acceleration limits")
-        self.j_max = None if j_max is None else _limit_vector(j_max, n, "jerk limits", allow_inf=True)
+        self.v_max = _limit_vector(model.velocityLimit if v_max is None else v_max, n, "velocity limits", arm=self.arm_values)
+        self.a_max = _limit_vector(a_max, n, "acceleration limits", arm=self.arm_values)
+        self.j_max = None if j_max is None else _limit_vector(j_max, n, "jerk limits", allow_inf=True, arm=self.arm_values)
         self.home = None if home is None else self.check_configuration(home, what="home")
         from .analytic_ik import AnalyticIK, _joint_axes
 
@@ -234,6 +262,12 @@ class Robot:
                   q_lower=None, q_upper=None) -> "Robot":
         """Load a robot from a URDF file (only its kinematic tree and limits are used).
 
+        ``path``: a file, or ``"package://intercept/robots/NAME.urdf"`` for a URDF shipped with
+        the package (``ur5.urdf``, ``irb120.urdf``). Joints that do not move ``tool_frame`` (a
+        gripper's fingers) are held at their neutral value and take no values: limits and
+        configurations have one entry per joint moving the tool (:attr:`joint_names`; one per
+        URDF joint is read too, the held joints' entries ignored).
+
         Raises:
             InvalidInput: ``path`` is not a path (str or os.PathLike), is empty, is a directory or
                 does not exist; bad limits.
@@ -241,6 +275,8 @@ class Robot:
                 exception's message, not on stderr), or its joints are not supported.
             UnknownName: ``tool_frame`` is not a frame of the model.
         """
+        if isinstance(path, str) and path.startswith(SHIPPED_PREFIX):
+            path = shipped_urdf(path)
         path = path_arg(path, "URDF")
         regular_file(path, "URDF", MAX_URDF_BYTES, InvalidInput)
         text, mimic = _read_urdf_joints(path)
@@ -301,6 +337,22 @@ class Robot:
             spec["position_limits"] = [self.q_lower.tolist(), self.q_upper.tolist()]
         return spec
 
+    def arm_values(self, values: np.ndarray) -> np.ndarray:
+        """``values`` given per URDF joint (one entry for every joint of the model the robot was
+        built from) cut to the joints that move the tool; any other length is returned as is
+        (the caller's size check names it)."""
+        if self.held_joints and self._full_nq is not None and values.size == self._full_nq:
+            return values[self._kept]
+        return values
+
+    # ------------------------------------------------------------------ pickling
+    def __reduce__(self):
+        """Pickled as what defines it (the model as given, the tool frame, the limits): the
+        per-thread ``pinocchio.Data`` and the closed-form IK are rebuilt when unpickled."""
+        kwargs = dict(a_max=self.a_max, v_max=self.v_max, j_max=self.j_max, q_lower=self.q_lower, q_upper=self.q_upper,
+                      name=self.name, home=self.home, mimic=self._mimic)
+        return (_rebuild_robot, (type(self), self.source_model, self.tool_frame, kwargs, self.urdf_path, self.preset_name))
+
     # ------------------------------------------------------------------ properties
     @property
     def data(self) -> pin.Data:
@@ -341,7 +393,7 @@ class Robot:
             InvalidInput: wrong length or non-finite entry.
             ConfigurationOutOfLimits: an entry outside the joint limits (names the joint).
         """
-        arr = float_vector(q, what, f"a list of {self.nq} joint angles")
+        arr = self.arm_values(float_vector(q, what, f"a list of {self.nq} joint angles"))
         if arr.size != self.nq:
             raise InvalidInput(f"{what} has {arr.size} entries, robot {self.name!r} has {self.nq} joints")
         for i, v in enumerate(arr):
@@ -366,3 +418,10 @@ class Robot:
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, {self.nq} joints, tool_frame={self.tool_frame!r})"
+
+
+def _rebuild_robot(cls, model, tool_frame, kwargs, urdf_path, preset_name):
+    """Unpickling a :class:`Robot` (see ``Robot.__reduce__``)."""
+    robot = cls(model, tool_frame, **kwargs)
+    robot.urdf_path, robot.preset_name = urdf_path, preset_name
+    return robot

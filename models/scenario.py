@@ -261,7 +261,7 @@ class Scenario:
             raise UnknownName("timing law", timing if isinstance(timing, str) else show_value(timing), TIMING_LAWS)
         self.timing = timing
         if v0 is not None:
-            v0 = float_vector(v0, "start_velocity", f"{robot.nq} numbers in rad/s", error=InvalidScenario)
+            v0 = robot.arm_values(float_vector(v0, "start_velocity", f"{robot.nq} numbers in rad/s", error=InvalidScenario))
             if v0.size != robot.nq or not np.all(np.isfinite(v0)):
                 raise InvalidScenario(f"start_velocity must be {robot.nq} finite numbers, got {v0.tolist()}")
             if np.any(np.abs(v0) > robot.v_max):
@@ -599,6 +599,24 @@ class Scenario:
         if self.cell is not None:
             d["cell"] = self.cell.to_dict()
         return d
+
+    # ------------------------------------------------------------------ pickling
+    def __getstate__(self) -> dict:
+        """What defines the scenario (robot, belt, object, start state, rules): the IK back end,
+        the arrival model and its tables are per process and rebuilt when first used."""
+        state = dict(self.__dict__)
+        for k in ("_shared", "_arrival", "_arrival_key"):
+            state.pop(k, None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        for k in ("q0", "v0"):
+            arr = state.get(k)
+            if isinstance(arr, np.ndarray):
+                arr.setflags(write=False)
+        self._shared = {"lock": threading.Lock()}
+        self._arrival, self._arrival_key = None, None
 
     def __repr__(self) -> str:
         return f"Scenario({self.name!r}, robot={self.robot.name!r}, speed={self.conveyor.speed} m/s, swivel={self.swivel!r})"

@@ -191,9 +191,9 @@ def test_prismatic_joints_are_never_shifted_by_2pi():
 def test_mimic_joints_on_the_tool_chain_are_refused_elsewhere_ignored():
     with pytest.raises(InvalidScenario, match="'wrist_3_joint' is a mimic joint .* moves the tool"):
         Robot.from_urdf(USER / "urdf" / "ur5_mimic.urdf", "tool0", a_max=10)
-    panda = Scenario.from_file(USER / "scenarios" / "panda.json")  # finger mimic joints: off the chain
+    panda = Scenario.from_file(USER / "scenarios" / "panda.json")  # finger mimic joints: off the chain, held
     sol = plan(panda)
-    assert sol.found and sol.q[7] == panda.q0[7] and sol.q[8] == panda.q0[8]
+    assert sol.found and panda.robot.held_joints == ("panda_finger_joint1", "panda_finger_joint2") and sol.q.size == 7
     _check_answer(panda, sol, step=2e-3)
 
 
