@@ -53,11 +53,18 @@ def _with_meta(d: dict, scenario) -> dict:
 
 def _apply_overrides(scenario, args):
     """The command line's what-ifs on a loaded scenario: --timing, --swivel, --speed, --detect,
-    --t-now, --catch, --hold (each checked by the scenario's own constructors: a bad value names itself)."""
+    --t-now, --catch, --hold (each checked by the scenario's own constructors: a bad value names
+    itself, and the option it came from)."""
     import dataclasses
 
     from .exceptions import InvalidInput
     from .models.conveyor import ConveyedObject
+
+    def checked(option: str, make):
+        try:
+            return make()
+        except InvalidInput as exc:
+            raise InvalidInput(f"{option}: {exc}") from None
 
     changes = {}
     if getattr(args, "timing", None) is not None:
@@ -67,10 +74,11 @@ def _apply_overrides(scenario, args):
     if getattr(args, "speed", None) is not None:
         if not (args.speed > 0 and args.speed < float("inf")):
             raise InvalidInput(f"--speed = {args.speed!r} m/s must be a positive finite belt speed")
-        changes["conveyor"] = dataclasses.replace(scenario.conveyor, speed=float(args.speed))
+        changes["conveyor"] = checked(f"--speed {args.speed:g}",
+                                      lambda: dataclasses.replace(scenario.conveyor, speed=float(args.speed)))
     if getattr(args, "detect", None) is not None:
         s_d, t_d = args.detect
-        changes["obj"] = ConveyedObject(float(s_d), float(t_d))
+        changes["obj"] = checked(f"--detect {s_d:g} {t_d:g}", lambda: ConveyedObject(float(s_d), float(t_d)))
     if getattr(args, "t_now", None) is not None:
         changes["t_now"] = float(args.t_now)
     if getattr(args, "catch", None) is not None:

@@ -12,12 +12,13 @@ from intercept.exceptions import InvalidScenario
 
 from ._checks import float_vector, show_value
 
-__all__ = ["Conveyor", "ConveyedObject", "X_LIMIT", "H_LIMIT", "SPEED_MIN", "SPEED_MAX", "T_LIMIT", "YAW_LIMIT"]
+__all__ = ["Conveyor", "ConveyedObject", "X_LIMIT", "H_LIMIT", "SPEED_MIN", "SPEED_MAX", "T_LIMIT", "YAW_LIMIT",
+           "BELT_SPEED_MAX", "CELL_LIMIT", "HEIGHT_LIMIT", "GRASP_YAW_LIMIT", "MIN_WINDOW"]
 
 
-#: Physical bounds on the inputs, far beyond any real cell but small enough that no time or
-#: position computed from them overflows: belt coordinates and the origin in [m], the grasp
-#: height in [m], the belt speed in [m/s], clock times in [s], the grasp yaw in [rad].
+#: Bounds on the inputs, far beyond any real cell but small enough that no time or position
+#: computed from them overflows: belt coordinates (the detection) in [m], the object's offset in
+#: [m], the belt speed in [m/s], clock times in [s], the object's yaw in [rad].
 X_LIMIT = 1e4
 H_LIMIT = 1e2
 SPEED_MIN = 1e-6
@@ -25,31 +26,50 @@ SPEED_MAX = 1e3
 T_LIMIT = 1e9
 YAW_LIMIT = 1e3
 
+#: Physical ranges of a cell, beyond which a number was typed in another unit; the message says
+#: which unit is meant. Belts run at up to ~10 m/s (parcel sorters, baggage handling): a belt
+#: speed above 20 m/s is a speed in mm/s (800 for 0.8 m/s).
+BELT_SPEED_MAX = 20.0
+#: Industrial arms reach at most ~4 m: the belt's origin and window more than 100 m from the
+#: robot base are lengths in mm (450 for 0.45 m).
+CELL_LIMIT = 100.0
+#: The tool above the belt at the catch: within 10 m (more than any arm's reach; 50 mm is 0.05).
+HEIGHT_LIMIT = 10.0
+#: The grasp yaw is an angle: more than a turn (2 pi rad) either way is an angle in degrees.
+GRASP_YAW_LIMIT = 2.0 * math.pi
+#: Narrowest tracking window [m]: below a micrometre there is no window to search (the search
+#: locates edges to 1e-9 m, and a denormal width leaves no room between its grid points).
+MIN_WINDOW = 1e-6
 
-def bounded_real(value, what: str, limit: float, unit: str, *, error=InvalidScenario) -> float:
+_LENGTH_HINT = "lengths are in m (450 mm is 0.45 m)"
+
+
+def bounded_real(value, what: str, limit: float, unit: str, *, error=InvalidScenario, hint: str = "") -> float:
     """``float(value)`` if ``value`` is a real number (not a boolean or a string), finite and
-    within ``+-limit``; else ``error`` naming ``what`` and the value."""
+    within ``+-limit``; else ``error`` naming ``what`` and the value (and ``hint``, e.g. the unit
+    meant, when the value is out of bounds)."""
     if isinstance(value, (bool, np.bool_, str, bytes)):
         raise error(f"{what} must be a number, got {type(value).__name__}: {show_value(value)}")
+    tail = f": {hint}" if hint else ""
     try:
         v = float(value)
     except (TypeError, ValueError):
         raise error(f"{what} must be a number, got {type(value).__name__}: {show_value(value)}") from None
     except OverflowError:
-        raise error(f"{what} = {show_value(value)} is out of bounds (|{what}| <= {limit:g} {unit})") from None
+        raise error(f"{what} = {show_value(value)} is out of bounds (|{what}| <= {limit:g} {unit}){tail}") from None
     if not math.isfinite(v):
         raise error(f"{what} = {show_value(value)} must be finite")
     if abs(v) > limit:
-        raise error(f"{what} = {v!r} {unit} is out of bounds (|{what}| <= {limit:g} {unit})")
+        raise error(f"{what} = {v!r} {unit} is out of bounds (|{what}| <= {limit:g} {unit}){tail}")
     return v
 
 
-def _vec3(value, what: str, limit: float) -> np.ndarray:
+def _vec3(value, what: str, limit: float, hint: str = "") -> np.ndarray:
     arr = float_vector(value, what, "3 numbers", error=InvalidScenario)
     if arr.size != 3:
         raise InvalidScenario(f"{what} must be 3 finite numbers, got {show_value(value)}")
     for i, v in enumerate(arr.tolist()):
-        bounded_real(v, f"{what}[{i}]", limit, "m")
+        bounded_real(v, f"{what}[{i}]", limit, "m", hint=hint)
     return arr
 
 
@@ -62,17 +82,21 @@ class Conveyor:
     Attributes:
         origin: a point of the belt line (on the belt surface) in [m], base frame.
         direction: unit vector of the belt motion, horizontal (normalised on construction).
-        speed: belt speed in [m/s], in [SPEED_MIN, SPEED_MAX] = [1e-6, 1e3].
+        speed: belt speed in [m/s], in [SPEED_MIN, BELT_SPEED_MAX] = [1e-6, 20].
         s_min, s_max: the tracking window in belt coordinates [m] where the robot may catch,
-            each within +-X_LIMIT = 1e4 m (so are the origin's coordinates).
+            each within +-CELL_LIMIT = 100 m (so are the origin's coordinates), at least
+            MIN_WINDOW = 1e-6 m wide.
         grasp_height: tool height above the belt surface at the catch in [m] (approach height),
-            within +-H_LIMIT = 1e2 m.
+            within +-HEIGHT_LIMIT = 10 m.
         grasp_yaw: angle in [rad] of the tool x axis from the belt direction, about the vertical,
-            within +-YAW_LIMIT = 1e3 rad.
+            within +-GRASP_YAW_LIMIT = 2 pi rad.
+
+    The ranges are physical: a value far outside one was typed in another unit (a speed in
+    mm/s, a length in mm, an angle in degrees), and the message names the unit meant.
 
     Raises:
         InvalidScenario: a value is not a number (booleans and strings are refused), not finite,
-            out of the bounds above, or the direction is zero or not horizontal.
+            out of the ranges above, or the direction is zero or not horizontal.
     """
 
     origin: np.ndarray
@@ -85,7 +109,7 @@ class Conveyor:
     _rotation: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        origin = _vec3(self.origin, "conveyor origin", X_LIMIT)
+        origin = _vec3(self.origin, "conveyor origin", CELL_LIMIT, f"a belt that far from the robot base is out of reach: {_LENGTH_HINT}")
         # Direction: only its orientation matters. Scale by the largest component before
         # normalising, so that neither huge nor tiny components overflow or underflow the norm.
         direction = _vec3(self.direction, "conveyor direction", math.inf)
@@ -102,16 +126,22 @@ class Conveyor:
         speed = bounded_real(self.speed, "conveyor speed", math.inf, "m/s")
         if speed <= 0:
             raise InvalidScenario(f"conveyor speed = {speed!r} m/s must be > 0")
-        if not SPEED_MIN <= speed <= SPEED_MAX:
+        if not SPEED_MIN <= speed <= BELT_SPEED_MAX:
+            hint = "" if speed < SPEED_MIN else ": belt speeds are in m/s" + (
+                f" ({speed:g} mm/s is {speed / 1000:g} m/s)" if speed <= 1000 * BELT_SPEED_MAX else "")
             raise InvalidScenario(
-                f"conveyor speed = {speed!r} m/s is out of bounds ({SPEED_MIN:g} to {SPEED_MAX:g} m/s)"
+                f"conveyor speed = {speed!r} m/s is out of bounds ({SPEED_MIN:g} to {BELT_SPEED_MAX:g} m/s){hint}"
             )
-        s_min = bounded_real(self.s_min, "window s_min", X_LIMIT, "m")
-        s_max = bounded_real(self.s_max, "window s_max", X_LIMIT, "m")
+        s_min = bounded_real(self.s_min, "window s_min", CELL_LIMIT, "m", hint=_LENGTH_HINT)
+        s_max = bounded_real(self.s_max, "window s_max", CELL_LIMIT, "m", hint=_LENGTH_HINT)
         if not s_min < s_max:
             raise InvalidScenario(f"tracking window [{s_min}, {s_max}] m is empty or inverted (need s_min < s_max)")
-        height = bounded_real(self.grasp_height, "grasp_height", H_LIMIT, "m")
-        yaw = bounded_real(self.grasp_yaw, "grasp_yaw", YAW_LIMIT, "rad")
+        if s_max - s_min < MIN_WINDOW:
+            raise InvalidScenario(f"tracking window [{s_min!r}, {s_max!r}] m is {s_max - s_min:.3g} m wide: "
+                                  f"give at least {MIN_WINDOW:g} m (lengths are in m)")
+        height = bounded_real(self.grasp_height, "grasp_height", HEIGHT_LIMIT, "m", hint=_LENGTH_HINT)
+        yaw = bounded_real(self.grasp_yaw, "grasp_yaw", GRASP_YAW_LIMIT, "rad",
+                           hint=f"angles are in rad (90 degrees is {math.pi / 2:.6g})")
         object.__setattr__(self, "origin", origin)
         object.__setattr__(self, "direction", direction)
         object.__setattr__(self, "speed", speed)

@@ -418,8 +418,16 @@ class Scenario:
         return self.obj.line(self.conveyor.speed)
 
     def object_position(self, t: float) -> float:
-        """Belt coordinate [m] of the object at time ``t`` [s]."""
-        return self.obj.s_detect + self.conveyor.speed * (float(t) - self.obj.t_detect)
+        """Belt coordinate [m] of the object at time ``t`` [s].
+
+        Raises:
+            InvalidInput: ``t`` is not a real number (a string, a boolean, None) or not finite.
+        """
+        if isinstance(t, float) and math.isfinite(t):
+            x = float(t)  # the planner's own calls: no further checks
+        else:
+            x = bounded_real(t, "time t", 1e3 * T_LIMIT, "s", error=InvalidInput)  # beyond any catch time
+        return self.obj.s_detect + self.conveyor.speed * (x - self.obj.t_detect)
 
     # ------------------------------------------------------------------ I/O
     @classmethod

@@ -139,12 +139,12 @@ def test_start_velocity_strings(tmp_path, capfd):
 
 
 @pytest.mark.parametrize("where, value, fragments", [
-    ("conveyor.window", [-1e308, 1e308], ["window s_min", "-1e+308", "10000 m"]),
+    ("conveyor.window", [-1e308, 1e308], ["window s_min", "-1e+308", "100 m"]),
     ("conveyor.window", [-0.4, 2e4], ["window s_max", "20000.0"]),
     ("conveyor.origin", [1e5, 0.0, 0.0], ["conveyor origin[0]", "100000.0"]),
-    ("conveyor.grasp_height", 1e300, ["grasp_height", "1e+300", "100 m"]),
+    ("conveyor.grasp_height", 1e300, ["grasp_height", "1e+300", "10 m"]),
     ("conveyor.grasp_yaw", 1e300, ["grasp_yaw", "1e+300"]),
-    ("conveyor.speed", 2e3, ["conveyor speed", "2000.0", "1000 m/s"]),
+    ("conveyor.speed", 2e3, ["conveyor speed", "2000.0", "20 m/s", "belt speeds are in m/s"]),
     ("conveyor.speed", 5e-324, ["conveyor speed = 5e-324"]),
     ("object.s_detect", -1e308, ["s_detect", "-1e+308"]),
     ("object.t_detect", 1e308, ["t_detect", "1e+308", "1e+09 s"]),

@@ -93,3 +93,66 @@ def test_gripper_joints_are_held_and_need_no_values():
     np.testing.assert_array_equal(nine.robot.a_max, r.a_max)
     with pytest.raises(InvalidInput, match="q0 has 8 entries, robot 'panda' has 7 joints"):
         Scenario.from_dict(dict(_panda_dict(7), q0=_panda_dict(9)["q0"][:8]))
+
+
+# ------------------------------------------------------------------ item 3: units typed wrong
+@pytest.mark.parametrize("field, value, unit", [
+    ("speed", 800.0, "belt speeds are in m/s (800 mm/s is 0.8 m/s)"),
+    ("window", [-400.0, 400.0], "lengths are in m"),
+    ("origin", [-450.0, 0.0, 0.0], "lengths are in m"),
+    ("grasp_height", 100.0, "lengths are in m"),
+    ("grasp_yaw", 90.0, "angles are in rad (90 degrees is 1.5708)"),
+])
+def test_units_typed_wrong_are_refused_naming_the_unit(field, value, unit):
+    d = Scenario.preset("front-center").to_dict()
+    d["conveyor"][field] = value
+    with pytest.raises(InvalidScenario) as info:
+        Scenario.from_dict(d)
+    assert unit in str(info.value)
+    # the edges of the ranges are accepted: a 20 m/s belt, a window 100 m out, one full turn of yaw
+    for field, edge in (("speed", 20.0), ("window", [-100.0, 100.0]), ("grasp_yaw", -2 * math.pi)):
+        ok = Scenario.preset("front-center").to_dict()
+        ok["conveyor"][field] = edge
+        Scenario.from_dict(ok)
+
+
+def test_cli_speed_in_mm_per_s_exits_2_naming_the_unit(capfd):
+    from intercept.cli import main
+
+    assert main(["solve", "--speed", "800"]) == 2  # was: no_solution, exit 0
+    out, err = capfd.readouterr()
+    assert out == "" and err.count("\n") == 1
+    assert err.startswith("intercept: error: --speed 800: conveyor speed = 800.0 m/s") and "m/s (800 mm/s is 0.8 m/s)" in err
+    assert main(["compare", "--speed", "800", "--methods", "newton"]) == 2
+    assert "belt speeds are in m/s" in capfd.readouterr().err
+    assert main(["solve", "--speed", "0.8", "--json"]) == 0  # the same belt in m/s plans
+
+
+def test_trajectory_dt_in_ms_is_refused():
+    sol = plan(Scenario.preset("front-center"))
+    with pytest.raises(InvalidInput, match=r"dt is in s \(4 ms is 0.004\)"):
+        sol.trajectory(4)
+
+
+# ------------------------------------------------------------------ item 7: the harness's findings
+@pytest.mark.parametrize("bad, match", [("x", "time t must be a number, got str"), (float("nan"), "time t = nan must be finite"),
+                                        (None, "got NoneType"), (True, "got bool"), (float("inf"), "must be finite"),
+                                        (10**400, "out of bounds")])
+def test_object_position_refuses_what_is_not_a_time(bad, match):
+    sc = Scenario.preset("front-center")
+    with pytest.raises(InvalidInput, match=match):
+        sc.object_position(bad)
+    c1, c2 = sc.object_line  # a time gives the object's belt coordinate, by t_o's own line
+    for t in (0.25, 1, np.float64(0.7)):
+        assert sc.object_position(t) == pytest.approx((float(t) - c2) / c1, abs=1e-12)
+
+
+@pytest.mark.parametrize("window", [(0.0, 5e-324), (0.0, 1e-310), (0.1, 0.1 + 1e-9)])
+def test_a_window_narrower_than_a_micrometre_is_a_typed_error(window):
+    d = Scenario.preset("front-center").to_dict()
+    d["conveyor"]["window"] = list(window)
+    with pytest.raises(InvalidScenario, match="tracking window .* wide: give at least 1e-06 m"):
+        Scenario.from_dict(d)  # was: ZeroDivisionError in the table's dip cells
+    d["conveyor"]["window"] = [0.1, 0.1 + 2e-6]
+    sol = plan(Scenario.from_dict(d))  # two micrometres: planned (no catch there: the object is late)
+    assert sol.status.value in ("intercept", "no_solution")
