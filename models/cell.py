@@ -29,7 +29,8 @@ from intercept.exceptions import InvalidScenario
 from ._checks import float_vector, show_value
 from .conveyor import H_LIMIT, YAW_LIMIT, Conveyor, bounded_real
 
-__all__ = ["Cell", "MAX_RELEASE", "CELL_KEYS", "object_conveyor", "lateral_direction"]
+__all__ = ["Cell", "MAX_RELEASE", "CELL_KEYS", "object_conveyor", "lateral_direction", "carry_duration",
+           "carry_durations"]
 
 #: Longest release time [s] a cell may ask for.
 MAX_RELEASE = 60.0
@@ -106,3 +107,35 @@ def object_conveyor(conveyor: Conveyor, offset: float = 0.0, yaw: float = 0.0) -
         return conveyor
     origin = conveyor.origin + offset * lateral_direction(conveyor)
     return dataclasses.replace(conveyor, origin=origin, grasp_yaw=conveyor.grasp_yaw + yaw)
+
+
+# ---------------------------------------------------------------------------------- carry
+def carry_duration(law, q_from, place, v_from=None, robot=None) -> float:
+    """Minimum time [s] of the carry from ``q_from`` [rad] (moving at ``v_from`` [rad/s], or at
+    rest if None) to the place ``place`` at rest under the timing law ``law``; from a moving
+    state the fastest motion must stay within the robot's position limits (else ``inf``; a
+    joint may overshoot while braking), and ``inf`` where the law refuses the state."""
+    from intercept.exceptions import InterceptError
+
+    if v_from is None:
+        return float(law.duration(q_from, place))
+    zero = np.zeros(len(place))
+    try:
+        if robot is None:
+            return float(law.duration_to_state(q_from, place, zero, v_from))
+        return float(law.duration_to_state_within(q_from, place, zero, v_from, robot.q_lower, robot.q_upper))
+    except InterceptError:
+        return math.inf
+
+
+def carry_durations(law, T: np.ndarray, place) -> np.ndarray:
+    """:func:`carry_duration` from each row of ``T`` (m, nq) at rest to the place at rest [s]:
+    the trapezoid law in closed form, vectorised, any other law row by row."""
+    T = np.asarray(T, dtype=float)
+    if not len(T):
+        return np.zeros(0)
+    if getattr(law, "name", "") == "trapezoid":
+        from .timing import trapezoid_time
+
+        return np.asarray(trapezoid_time(np.asarray(place, dtype=float) - T, law.v_max, law.a_max)).max(axis=1)
+    return np.array([float(law.duration(row, place)) for row in T])

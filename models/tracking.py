@@ -1,279 +1,256 @@
-"""Where a hold can follow the belt, once per robot, belt and IK curve (not per start state).
+"""The hold of a velocity-matched catch along an IK configuration, for a pick-and-place cell.
 
-After a velocity-matched catch at ``s`` the tool follows the object for ``grasp_hold`` seconds,
-so its configuration runs along the IK curve of the grasp pose from ``s`` to ``s + v * hold``:
-the branch's solution ``q(x)`` (unwrapped: continuous in ``x``), with ``qd = J^+ [v_belt; 0]``
-and the tracking acceleration ``qdd = -J^+ (dJ/dt qd)`` (the tool does not accelerate). None of
-this depends on the start state, the object or the hold's length; only the 2*pi multiples the
-catch's target adds to ``q`` (its representative) do, and they enter the position limits alone.
-
-:class:`CurveLimits` tabulates one curve on the arrival table's nodes and locates, exactly
-(Illinois regula falsi to 1e-9 m on the continuous slack, evaluated by IK at the point), the
-stretches where ``|qd| > v_max`` or ``|qdd| > a_max`` (or the branch cannot be followed: no
-solution, a jump), and per set of multiples where a joint leaves its position limits. Cells whose
-nodes are clear but whose slack comes close to 0 for its curvature are sampled inside first (a
-violation narrower than that screening misses is the method's limit). The catch points whose
-whole hold stays clear follow by eroding the clear set by the hold's travel
-(:func:`~intercept.models.hold.hold_intervals`). Assumed: a constant belt velocity and the grasp
-orientation fixed relative to the belt (what makes the path a curve in ``x`` alone).
+:mod:`.hold` walks the tracking path by a predictor-corrector from the catch; where the arm has
+a closed-form IK the same path is the catch configuration's own IK solution at each belt point
+(the tool on the moving grasp pose, the 2*pi representative continued from the catch), exact to
+~1e-15, in one vectorised IK call: :func:`hold_path` samples and checks it that way (the walk of
+:func:`~intercept.models.hold.follow_belt` where the IK is numeric), :func:`hold_end_states`
+screens many catches of a pick model's grid at a coarser spacing.
 """
 
 from __future__ import annotations
 
 import math
-import threading
-import weakref
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from .hold import SINGULAR_COND, belt_twist
+from .arrival_table import TWO_PI
+from .hold import HOLD_STEP, belt_twist, hold_samples
 
-__all__ = ["CurveLimits", "curve_limits", "merge"]
+__all__ = ["tracking_state", "tracking_states", "hold_path", "hold_end_states", "HOLD_SCREEN_STEP"]
 
-TWO_PI = 2.0 * math.pi
-XTOL = 1e-9  # [m]: stretch ends are located to this
-JUMP = 0.5 * math.pi  # a change this large between nodes: the branch is not followed across
-SUBSAMPLES = 8  # points inside a screened cell
-MARGIN = 1e-3  # relative slack a clear cell must keep besides its curvature allowance
-
-_CACHE: "weakref.WeakKeyDictionary[Any, dict]" = weakref.WeakKeyDictionary()
-_LOCK = threading.Lock()
+#: Belt travel [m] between the samples at which a hold is screened on a pick model's grid.
+HOLD_SCREEN_STEP = 0.02
 
 
-def merge(intervals: list) -> list:
-    """Sorted, overlapping or touching intervals merged."""
-    out: list = []
-    for a, b in sorted(intervals):
-        if out and a <= out[-1][1]:
-            out[-1] = (out[-1][0], max(out[-1][1], b))
-        else:
-            out.append((a, b))
+def tracking_states(robot, conveyor, Q, twist=None):
+    """``(QD, QDD)`` [rad/s, rad/s^2] moving the tool with the belt at each row of ``Q``:
+    ``qd = J^+ v``, ``qdd = -J^+ dJ/dt qd`` (as :func:`~intercept.models.hold.target_state`),
+    NaN rows where ``J`` is singular. Batched linear solves; one Jacobian and one FK with
+    velocities per row."""
+    model, data, fid = robot.model, robot.data, robot.tool_frame_id
+    Q = np.asarray(Q, dtype=float).reshape(-1, robot.nq)
+    rhs = belt_twist(conveyor) if twist is None else twist
+    frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    J = np.array([pin.computeFrameJacobian(model, data, q, fid, frame) for q in Q]).reshape(len(Q), 6, robot.nq)
+    QD = _solve_rows(J, np.broadcast_to(rhs, (len(Q), 6)))
+    zero = np.zeros(robot.nq)
+    A = np.empty((len(Q), 6))
+    for k, (q, qd) in enumerate(zip(Q, QD)):
+        if not np.all(np.isfinite(qd)):
+            A[k] = np.nan
+            continue
+        pin.forwardKinematics(model, data, q, qd, zero)
+        pin.updateFramePlacements(model, data)
+        a = pin.getFrameClassicalAcceleration(model, data, fid, frame)
+        A[k, :3], A[k, 3:] = a.linear, a.angular
+    QDD = _solve_rows(J, -A)
+    return QD, QDD
+
+
+def _solve_rows(J: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``J[k]^+ b[k]`` per row (NaN where singular)."""
+    n, m, nq = J.shape
+    out = np.full((n, nq), np.nan)
+    if m == nq:
+        try:
+            return np.linalg.solve(J, b[..., None])[..., 0]
+        except np.linalg.LinAlgError:  # one singular matrix: row by row
+            for k in range(n):
+                try:
+                    out[k] = np.linalg.solve(J[k], b[k])
+                except np.linalg.LinAlgError:
+                    pass
+            return out
+    for k in range(n):
+        out[k] = np.linalg.lstsq(J[k], b[k], rcond=None)[0]
     return out
 
 
-def _state(robot: Any, conveyor: Any, q: np.ndarray):
-    """``(qd, qdd)`` of the tracking motion at ``q``, None where ``J`` is singular."""
-    model, data, fid = robot.model, robot.data, robot.tool_frame_id
-    frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    J = pin.computeFrameJacobian(model, data, q, fid, frame)
-    try:
-        if J.shape[0] == J.shape[1]:
-            inv = np.linalg.inv(J)
-            if np.abs(J).sum(axis=0).max() * np.abs(inv).sum(axis=0).max() > SINGULAR_COND:
-                return None
+def tracking_state(robot, conveyor, q, twist=None):
+    """:func:`tracking_states` of one configuration: ``(qd, qdd)``, or None where singular."""
+    QD, QDD = tracking_states(robot, conveyor, np.asarray(q, dtype=float)[None, :], twist)
+    if not (np.all(np.isfinite(QD)) and np.all(np.isfinite(QDD))):
+        return None
+    return QD[0], QDD[0]
+
+
+def _continued(raw, q_prev, rev):
+    return np.where(rev, raw + TWO_PI * np.round((q_prev - raw) / TWO_PI), raw)
+
+
+def hold_path(scenario, q, label: int, s: float, hold: float, j_max=None, tol: float = 1e-6):
+    """The hold of ``hold`` seconds after a velocity-matched catch at ``s`` [m] with ``q``
+    (configuration ``label``), sampled every :data:`~intercept.models.hold.HOLD_STEP` (ends
+    included) and checked as :func:`~intercept.models.hold.hold_violation` does: inside the
+    tracking window, each sample within the joint position limits, ``|qd| <= v_max``,
+    ``|qdd| <= a_max`` (relative ``tol``) and, given ``j_max``, the jerk between samples.
+
+    Returns:
+        ``(why, (tau, Q, QD, QDD))``: ``why`` "" where the hold can be done (else the reason and
+        None), the samples' times after the catch [s] and states.
+    """
+    from .hold import follow_belt, hold_violation
+
+    robot, conv = scenario.robot, scenario.conveyor
+    s_end = float(s) + conv.speed * hold
+    if s_end > conv.s_max + 1e-12:
+        return f"the hold ends at s = {s_end:.6g} m, past the tracking window's end {conv.s_max:.6g} m", None
+    tau = hold_samples(hold) if hold > 0.0 else np.zeros(1)
+    q = np.asarray(q, dtype=float)
+    if scenario.ik.kind != "analytic":
+        why = hold_violation(robot, conv, q, s, hold, tol, j_max)
+        if why:
+            return why, None
+        Q, QD, QDD = follow_belt(robot, conv, q, s, tau)
+        return "", (tau, Q, QD, QDD)
+    Qs, L, own = scenario.ik.solve_flat(s + conv.speed * tau[1:])
+    rev = np.asarray(robot.revolute, dtype=bool)
+    Q = np.empty((tau.size, robot.nq))
+    Q[0] = q
+    pick = {}
+    for row, lab, o in zip(Qs, L.tolist(), own.tolist()):
+        if lab == label:
+            pick.setdefault(o, row)
+    for k in range(1, tau.size):
+        raw = pick.get(k - 1)
+        if raw is None:
+            return f"the arm cannot follow the belt past s = {s + conv.speed * tau[k - 1]:.6g} m (configuration lost)", None
+        Q[k] = _continued(raw, Q[k - 1], rev)
+    QD, QDD = tracking_states(robot, conv, Q)
+    lo, hi, names = robot.q_lower, robot.q_upper, robot.joint_names
+    finite = np.all(np.isfinite(QD), axis=1) & np.all(np.isfinite(QDD), axis=1)
+    step = np.max(np.abs(np.diff(Q, axis=0)), axis=1) if tau.size > 1 else np.zeros(0)
+    allowed = np.maximum(1e-3, 10.0 * np.diff(tau) * np.max(np.abs(QD[:-1]), axis=1)) + 1e-6
+    jump = np.concatenate([[False], ~(step <= allowed)])
+    pos = (Q < lo - tol) | (Q > hi + tol)
+    vel = np.abs(QD) > robot.v_max * (1 + tol)
+    acc = np.abs(QDD) > robot.a_max * (1 + tol)
+    jerk = np.zeros_like(Q, dtype=bool)
+    J3 = None
+    if j_max is not None and tau.size > 1:
+        J3 = np.abs(np.diff(QDD, axis=0)) / np.diff(tau)[:, None]
+        jerk[1:] = J3 > np.asarray(j_max) * (1 + tol)
+    bad = ~finite | jump | pos.any(axis=1) | vel.any(axis=1) | acc.any(axis=1) | jerk.any(axis=1)
+    if bad.any():
+        k = int(np.argmax(bad))
+        x = s + conv.speed * tau[k]
+        if not finite[k]:
+            what = f"singular configuration at s = {x:.6g} m"
+        elif jump[k]:
+            what = f"the joint path jumps near s = {x:.6g} m (a singularity)"
+        elif pos[k].any():
+            j = int(np.argmax(pos[k]))
+            what = f"joint {names[j]!r} leaves its limits [{lo[j]:.6g}, {hi[j]:.6g}] at {Q[k, j]:.6g}"
+        elif vel[k].any():
+            j = int(np.argmax(vel[k]))
+            what = f"joint {names[j]!r} needs velocity {QD[k, j]:.6g} beyond its limit {robot.v_max[j]:.6g}"
+        elif acc[k].any():
+            j = int(np.argmax(acc[k]))
+            what = f"joint {names[j]!r} needs acceleration {QDD[k, j]:.6g} beyond its limit {robot.a_max[j]:.6g}"
         else:
-            inv = np.linalg.pinv(J)
-            if np.linalg.matrix_rank(J) < J.shape[0]:
-                return None
-    except np.linalg.LinAlgError:
-        return None
-    qd = inv @ belt_twist(conveyor)
-    pin.forwardKinematics(model, data, q, qd, np.zeros_like(qd))
-    pin.updateFramePlacements(model, data)
-    a = pin.getFrameClassicalAcceleration(model, data, fid, frame)
-    qdd = -(inv @ np.concatenate([a.linear, a.angular]))
-    return qd, qdd
+            j = int(np.argmax(jerk[k]))
+            what = f"joint {names[j]!r} needs jerk {J3[k - 1, j]:.6g} beyond its limit {float(np.asarray(j_max)[j]):.6g}"
+        return f"{what}, {tau[k]:.4g} s into the hold (s = {x:.6g} m)", None
+    return "", (tau, Q, QD, QDD)
+    Qs, L, own = scenario.ik.solve_flat(s + conv.speed * tau[1:])
+    rev = np.asarray(robot.revolute, dtype=bool)
+    Q = np.empty((tau.size, robot.nq))
+    Q[0] = q
+    pick = {}
+    for row, lab, o in zip(Qs, L.tolist(), own.tolist()):
+        if lab == label:
+            pick.setdefault(o, row)
+    for k in range(1, tau.size):
+        raw = pick.get(k - 1)
+        if raw is None:
+            return f"the arm cannot follow the belt past s = {s + conv.speed * tau[k - 1]:.6g} m (configuration lost)", None
+        Q[k] = _continued(raw, Q[k - 1], rev)
+    QD, QDD = tracking_states(robot, conv, Q)
+    for k in range(tau.size):
+        x = s + conv.speed * tau[k]
+        if not (np.all(np.isfinite(QD[k])) and np.all(np.isfinite(QDD[k]))):
+            return f"singular configuration at s = {x:.6g} m", None
+        if k and float(np.max(np.abs(Q[k] - Q[k - 1]))) > max(
+                1e-3, 10.0 * (tau[k] - tau[k - 1]) * float(np.max(np.abs(QD[k - 1])))) + 1e-6:
+            return f"the joint path jumps near s = {x:.6g} m (a singularity)", None
+    lo, hi, names = robot.q_lower, robot.q_upper, robot.joint_names
+    for k in range(tau.size):
+        bad = np.nonzero((Q[k] < lo - tol) | (Q[k] > hi + tol))[0]
+        what = None
+        if bad.size:
+            j = int(bad[0])
+            what = f"joint {names[j]!r} leaves its limits [{lo[j]:.6g}, {hi[j]:.6g}] at {Q[k, j]:.6g}"
+        for name, value, limit in (("velocity", QD[k], robot.v_max), ("acceleration", QDD[k], robot.a_max)):
+            over = np.nonzero(np.abs(value) > limit * (1 + tol))[0]
+            if what is None and over.size:
+                j = int(over[0])
+                what = f"joint {names[j]!r} needs {name} {value[j]:.6g} beyond its limit {limit[j]:.6g}"
+        if what is None and j_max is not None and k > 0:
+            jerk = np.abs(QDD[k] - QDD[k - 1]) / (tau[k] - tau[k - 1])
+            over = np.nonzero(jerk > np.asarray(j_max) * (1 + tol))[0]
+            if over.size:
+                j = int(over[0])
+                what = f"joint {names[j]!r} needs jerk {jerk[j]:.6g} beyond its limit {float(np.asarray(j_max)[j]):.6g}"
+        if what is not None:
+            return f"{what}, {tau[k]:.4g} s into the hold (s = {s + conv.speed * tau[k]:.6g} m)", None
+    return "", (tau, Q, QD, QDD)
 
 
-class CurveLimits:
-    """The hold limits along the IK curve of one branch ``label`` on the nodes ``s`` [m] with the
-    raw solutions ``raw`` (n, nq) (NaN rows where the branch has none), for ``robot`` and
-    ``conveyor``."""
-
-    def __init__(self, robot: Any, conveyor: Any, backend: Any, label: int, s: np.ndarray, raw: np.ndarray):
-        self.robot, self.conveyor, self.backend, self.label = robot, conveyor, backend, label
-        self.s = np.asarray(s, dtype=float)
-        self._rev = np.asarray(robot.revolute, dtype=bool)
-        self._v, self._a = np.asarray(robot.v_max, float), np.asarray(robot.a_max, float)
-        self._lo, self._hi = np.asarray(robot.q_lower, float), np.asarray(robot.q_upper, float)
-        raw = np.asarray(raw, dtype=float)
-        n = len(self.s)
-        ok = np.all(np.isfinite(raw), axis=1)
-        q = raw.copy()
-        for i in range(1, n):  # unwrap the revolute joints along the curve
-            if ok[i] and ok[i - 1]:
-                q[i] = np.where(self._rev, raw[i] + TWO_PI * np.round((q[i - 1] - raw[i]) / TWO_PI), raw[i])
-        self.q = q
-        self.ok = ok.copy()
-        for i in range(1, n):
-            if ok[i] and ok[i - 1] and np.max(np.abs(q[i] - q[i - 1])) > JUMP:
-                self.ok[i] = False  # a jump: not followed across
-        self.slack = np.full(n, -np.inf)
-        for i in np.nonzero(self.ok)[0].tolist():
-            self.slack[i] = self._va_slack(q[i])
-        self._va_bad: list | None = None
-        self._pos_bad: dict = {}
-        self._allowed: dict = {}
-
-    # ------------------------------------------------------------------ point evaluations
-    def _va_slack(self, q: np.ndarray) -> float:
-        st = _state(self.robot, self.conveyor, q)
-        if st is None:
-            return -1.0
-        qd, qdd = st
-        return float(min(np.min(1.0 - np.abs(qd) / self._v), np.min(1.0 - np.abs(qdd) / self._a)))
-
-    def point(self, x: float, near: int) -> np.ndarray | None:
-        """The curve's configuration at ``x`` [m] unwrapped like node ``near``, None if the branch
-        has no solution there or it is far from that node's."""
-        for qs, lab in self.backend.solve_list(float(x)):
-            if lab == self.label:
-                q = np.asarray(qs, dtype=float)
-                ref = self.q[near]
-                q = np.where(self._rev, q + TWO_PI * np.round((ref - q) / TWO_PI), q)
-                return q if np.max(np.abs(q - ref)) <= JUMP else None
-        return None
-
-    def _va_at(self, x: float, near: int) -> float:
-        q = self.point(x, near)
-        return -1.0 if q is None else self._va_slack(q)
-
-    # ------------------------------------------------------------------ bad stretches
-    def _bad_from(self, f_nodes: np.ndarray, f_at) -> list:
-        """Stretches where ``f < 0`` (``f_nodes`` at the nodes, ``f_at(x, near)`` at a point),
-        ends located to :data:`XTOL`; clear cells that come close to 0 sampled inside first."""
-        s, n = self.s, len(self.s)
-        f = np.asarray(f_nodes, dtype=float)
-        xs: list = [float(x) for x in s]
-        fs: list = f.tolist()
-        near: list = list(range(n))
-        with np.errstate(invalid="ignore"):
-            d2 = np.zeros(n)
-            if n >= 3:
-                d2[1:-1] = np.abs(f[:-2] - 2.0 * f[1:-1] + f[2:])
-                d2[0], d2[-1] = d2[1], d2[-2]
-        extra = []
-        for i in range(n - 1):
-            a, b = f[i], f[i + 1]
-            if not (a >= 0.0 and b >= 0.0):
-                continue
-            allowance = max(d2[i], d2[i + 1]) + MARGIN
-            if min(a, b) < allowance:
-                for k in range(1, SUBSAMPLES):
-                    x = s[i] + (s[i + 1] - s[i]) * k / SUBSAMPLES
-                    extra.append((float(x), f_at(float(x), i if k <= SUBSAMPLES // 2 else i + 1), i if k <= SUBSAMPLES // 2 else i + 1))
-        if extra:
-            pts = sorted([(x, v, j) for x, v, j in zip(xs, fs, near)] + extra)
-            xs, fs, near = [p[0] for p in pts], [p[1] for p in pts], [p[2] for p in pts]
-        bad: list = []
-        m = len(xs)
-        i = 0
-        while i < m:
-            if fs[i] >= 0.0:
-                i += 1
-                continue
-            j = i
-            while j + 1 < m and fs[j + 1] < 0.0:
-                j += 1
-            x0 = xs[i] if i == 0 else self._root(xs[i - 1], fs[i - 1], xs[i], fs[i], near[i - 1], f_at)
-            x1 = xs[j] if j == m - 1 else self._root(xs[j + 1], fs[j + 1], xs[j], fs[j], near[j + 1], f_at)
-            bad.append((min(x0, xs[i]), max(x1, xs[j])))
-            i = j + 1
-        return merge(bad)
-
-    @staticmethod
-    def _root(x_good: float, f_good: float, x_bad: float, f_bad: float, near: int, f_at) -> float:
-        """Illinois regula falsi between a clear and a violating point (a bisection step every
-        fourth): a point within :data:`XTOL` of the boundary on the violating side."""
-        g, fg, b = x_good, f_good, x_bad
-        fb = f_bad if math.isfinite(f_bad) else -1.0
-        last = ""
-        for k in range(200):
-            if abs(b - g) <= XTOL:
+def hold_end_states(scenario, T: np.ndarray, labels: np.ndarray, xs: np.ndarray, xs_end: np.ndarray,
+                    step: float = HOLD_SCREEN_STEP, check_start: bool = True):
+    """Per catch (joint target ``T[i]`` of configuration ``labels[i]`` at belt point ``xs[i]``
+    [m]): the state ``(q, qd)`` at the end of its hold, the tool on the grasp pose of
+    ``xs_end[i]`` moving with the belt, or None where the hold cannot be done. The tracking
+    path is the configuration's IK solution (its 2*pi representative continued from ``T[i]``)
+    at belt samples at most ``step`` [m] apart, each within the joint position limits and
+    needing ``|qd| <= v_max`` and ``|qdd| <= a_max``: a screen at those samples (the executed
+    catch is checked at every :data:`~intercept.models.hold.HOLD_STEP` by :func:`hold_path`);
+    ``step=inf``: the end only (and the start unless ``check_start`` is False). One vectorised
+    IK call for all. Returns ``(states, IK point evaluations)``."""
+    robot, conv = scenario.robot, scenario.conveyor
+    n = len(T)
+    out: list = [None] * n
+    xs, xs_end = np.asarray(xs, dtype=float), np.asarray(xs_end, dtype=float)
+    inside = np.nonzero(xs_end <= conv.s_max + 1e-12)[0]
+    if not len(inside):
+        return out, 0
+    travel = float(np.max(xs_end[inside] - xs[inside]))
+    m = max(1, int(math.ceil(travel / step - 1e-9))) if math.isfinite(step) else 1
+    frac = np.arange(1, m + 1) / m
+    pts = (xs[inside, None] + (xs_end - xs)[inside, None] * frac[None, :]).reshape(-1)
+    Q, L, own = scenario.ik.solve_flat(pts)
+    rev = np.asarray(robot.revolute, dtype=bool)
+    lo, hi, vmax, amax = robot.q_lower, robot.q_upper, robot.v_max, robot.a_max
+    by_point: dict = {}
+    for q, lab, o in zip(Q, L.tolist(), own.tolist()):
+        by_point.setdefault((o, lab), q)
+    paths, rows = [], []
+    for r, i in enumerate(inside.tolist()):
+        q_prev = np.asarray(T[i], dtype=float)
+        label = int(labels[i])
+        path = [q_prev]
+        for k in range(m):
+            raw = by_point.get((r * m + k, label))
+            if raw is None:
                 break
-            x = (g * fb - b * fg) / (fb - fg) if fb != fg else 0.5 * (g + b)
-            if k % 4 == 3 or not (min(g, b) < x < max(g, b)):
-                x = 0.5 * (g + b)
-            fx = f_at(x, near)
-            fx = fx if math.isfinite(fx) else -1.0
-            if fx >= 0.0:
-                g, fg = x, fx
-                if last == "g":
-                    fb *= 0.5
-                last = "g"
-            else:
-                b, fb = x, fx
-                if last == "b":
-                    fg *= 0.5
-                last = "b"
-        return b
-
-    def va_bad(self) -> list:
-        """Stretches [m] where the tracking velocity or acceleration breaks a limit, or the
-        branch cannot be followed (no solution, a singular or jumping configuration)."""
-        if self._va_bad is None:
-            self._va_bad = self._bad_from(self.slack, self._va_at)
-        return self._va_bad
-
-    def pos_bad(self, shift: np.ndarray) -> list:
-        """Stretches [m] where the curve, its positions ``+ shift`` (2*pi multiples per
-        revolute joint), leaves a joint's position limits."""
-        k = tuple(np.round(np.asarray(shift, dtype=float) / TWO_PI).astype(int).tolist())
-        hit = self._pos_bad.get(k)
-        if hit is not None:
-            return hit
-        shift = np.asarray(k, dtype=float) * TWO_PI * self._rev
-
-        def slack(q):
-            return float(np.min(np.minimum(q + shift - self._lo, self._hi - q - shift)))
-
-        with np.errstate(invalid="ignore"):
-            f = np.min(np.minimum(self.q + shift - self._lo, self._hi - self.q - shift), axis=1)
-        f = np.where(self.ok, f, -np.inf)
-
-        def f_at(x, near):
-            q = self.point(x, near)
-            return -1.0 if q is None else slack(q)
-
-        hit = self._pos_bad[k] = self._bad_from(f, f_at)
-        return hit
-
-    def allowed(self, shift: np.ndarray, travel: float, s_max: float) -> list:
-        """Catch points ``s`` [m] whose hold ``[s, s + travel]`` stays clear with ``shift``."""
-        from .hold import hold_intervals
-
-        bad = merge(self.va_bad() + self.pos_bad(shift))
-        return hold_intervals(float(self.s[0]), float(s_max), bad, travel)
-
-    def allowed_for(self, x: float, target: Any, travel: float, s_max: float) -> list:
-        """:meth:`allowed` for a catch at ``x`` [m] with the joint target ``target`` (its 2*pi
-        multiples relative to the curve there); [] where the curve has no solution at ``x``."""
-        i = int(np.clip(np.searchsorted(self.s, x), 0, len(self.s) - 1))
-        if i > 0 and abs(self.s[i - 1] - x) < abs(self.s[i] - x):
-            i -= 1
-        if not self.ok[i]:
-            return []
-        ref = self.q[i] if self.s[i] == x else self.point(x, i)
-        if ref is None:
-            return []
-        d = np.asarray(target, dtype=float) - ref
-        shift = np.where(self._rev, TWO_PI * np.round(d / TWO_PI), 0.0)
-        key = (tuple(np.round(shift / TWO_PI).astype(int).tolist()), float(travel), float(s_max))
-        hit = self._allowed.get(key)
-        if hit is None:
-            hit = self._allowed[key] = self.allowed(shift, travel, s_max)
-            if len(self._allowed) > 256:  # bounded: a study may sweep the hold
-                self._allowed.pop(next(iter(self._allowed)))
-        return hit
-
-
-def curve_limits(robot: Any, conveyor: Any, backend: Any, label: int, s: np.ndarray, raw: np.ndarray) -> CurveLimits:
-    """The :class:`CurveLimits` of branch ``label`` on nodes ``s``, kept per robot and belt (by
-    identity) while both live: a new start state, object or hold reuses it."""
-    key = (label, len(s), float(s[0]), float(s[-1]))
-    with _LOCK:
-        per_robot = _CACHE.setdefault(robot, {})
-        slot = per_robot.get(id(conveyor))
-        if slot is None or slot[0]() is not conveyor:
-            slot = per_robot[id(conveyor)] = (weakref.ref(conveyor), {})
-            if len(per_robot) > 64:
-                for k in [k for k, v in per_robot.items() if v[0]() is None]:
-                    del per_robot[k]
-        hit = slot[1].get(key)
-    if hit is None:
-        hit = CurveLimits(robot, conveyor, backend, label, s, raw)
-        with _LOCK:
-            slot[1][key] = hit
-    return hit
+            q = _continued(raw, q_prev, rev)
+            if float(np.max(np.abs(q - q_prev))) > 0.5 * math.pi or np.any(q < lo - 1e-9) or np.any(q > hi + 1e-9):
+                break
+            path.append(q)
+            q_prev = q
+        if len(path) == m + 1:
+            paths.append(np.array(path if check_start else path[1:]))
+            rows.append(i)
+    if not rows:
+        return out, int(len(pts))
+    QD, QDD = tracking_states(robot, conv, np.concatenate(paths))
+    ok = np.all(np.abs(QD) <= vmax, axis=1) & np.all(np.abs(QDD) <= amax, axis=1)  # NaN: not ok
+    at = 0
+    for i, path in zip(rows, paths):
+        n_k = len(path)
+        if bool(np.all(ok[at:at + n_k])):
+            out[i] = (path[-1], QD[at + n_k - 1])
+        at += n_k
+    return out, int(len(pts))

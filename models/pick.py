@@ -1,0 +1,335 @@
+"""The timing of one pick-and-place cycle of a cell, per start state and object class.
+
+A :class:`PickModel` answers, for one start state (the place at rest, or the scenario's first
+``(q0, v0)``) and one object class (its grasp line: lateral offset and yaw), every question the
+policies of :mod:`intercept.stream` ask about an object of that class detected with the line
+``t_o(s) = c1 s + c2`` and a cycle starting at ``t`` [s]:
+
+* which catches are admissible: at a belt point ``s`` on a curve (IK configuration and base
+  direction) the approach takes ``D(s)`` (the arrival model's minimum time from the start), so
+  the catch is admissible iff ``t + D(s) <= t_o(s)``, i.e. ``t - c2 <= g(s) = c1 s - D(s)``;
+* when the cycle ends: ``t_o(s) + hold + C(s) + release = c2 + f(s)``, ``C(s)`` the carry from the
+  state at the end of the hold to the place at rest (:mod:`.cell`).
+
+``g`` and ``f`` do not depend on the object's timing or the start time, so they are computed once
+per class on a belt grid (every IK configuration and base direction at each node: one vectorised
+IK call), and the answers are thresholds on them: the cycle end :meth:`PickModel.finish` is
+``c2 + min{f_k : g_k >= t - c2}``, the earliest catch :meth:`PickModel.earliest` is at
+``min{s_k : g_k >= t - c2}``; both are a bisection in prefix minima (~1 us). The grid's answers
+are catches the model computed exactly (the nodes); :meth:`PickModel.refine` then moves the
+chosen one between nodes on its curve with exact evaluations (the admissible boundary by regula
+falsi, the cycle end's minimum by golden section), never to a worse one.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from intercept.search.roots import nonnegative_end
+
+from .analytic_ik import branch_name
+from .arrival_table import DIRECTIONS, TWO_PI
+from .cell import carry_duration, carry_durations
+from .tracking import hold_end_states
+
+__all__ = ["PickModel", "PickPoint", "GRID_STEP"]
+
+#: Spacing [m] of the belt grid of a pick model.
+GRID_STEP = 0.01
+_JUMP = 0.5 * math.pi  # [rad]: a target change this large between nodes breaks a curve
+_GOLDEN = 0.5 * (math.sqrt(5.0) - 1.0)
+
+
+@dataclass(frozen=True)
+class PickPoint:
+    """A catch of a pick model: belt point ``s`` [m] on curve ``key`` with joint target ``q``
+    [rad], approach ``approach`` [s] (the minimum time from the start), carry ``carry`` [s]
+    (from the state at the end of the hold to the place at rest), the hold's end state
+    ``(q_hold, qd_hold)`` (velocity-matched; None at rest)."""
+
+    s: float
+    q: np.ndarray
+    key: tuple
+    approach: float
+    carry: float
+    q_hold: np.ndarray | None = None
+    qd_hold: np.ndarray | None = None
+
+    @property
+    def branch(self) -> str:
+        return branch_name(self.key[0])
+
+    @property
+    def direction(self) -> str:
+        return self.key[1]
+
+
+class PickModel:
+    """The catch candidates of one start state and object class, and their cycle times.
+
+    Args:
+        scenario: the class's scenario: its conveyor is the object's grasp line, ``q0``/``v0``
+            the start state, its rules (swivel, branch, timing, catch, grasp_hold) the cell's;
+            its clock is irrelevant (times here are relative to the start).
+        place: the place configuration [rad].
+        release: release time [s].
+        step: grid spacing [m] (at most; the window's ends are nodes).
+    """
+
+    def __init__(self, scenario, place, release: float = 0.0, step: float = GRID_STEP):
+        self.scenario = scenario
+        am = scenario.arrival_model
+        self.am = am
+        self.law = am.timing
+        self.robot = scenario.robot
+        self.conveyor = conv = scenario.conveyor
+        self.place = np.asarray(place, dtype=float)
+        self.hold = float(scenario.grasp_hold)
+        self.release = float(release)
+        self.matched = scenario.catch == "velocity-matched"
+        self.c1 = 1.0 / conv.speed
+        self.evaluations = 0  # t_r point evaluations (IK of every branch each), grid included
+        n = max(3, int(math.ceil((conv.s_max - conv.s_min) / step - 1e-9)) + 1)
+        s = np.linspace(conv.s_min, conv.s_max, n)
+        self.nodes = s
+        Q, L, own = scenario.ik.solve_flat(s)
+        self.evaluations += n
+        rows = self._empty()
+        if len(Q):
+            T, Lc, dcode, dur, r = am.candidates(Q, L)
+            node = own[r]
+            keep = np.isfinite(dur)
+            T, Lc, dcode, dur, node = T[keep], Lc[keep], dcode[keep], dur[keep], node[keep]
+            rows = self._with_carry(s, T, Lc, dcode, dur, node)
+        self._set_rows(*rows)
+
+    # ------------------------------------------------------------------ building
+    def _empty(self):
+        nq = self.robot.nq
+        z, zq, zi = np.zeros(0), np.zeros((0, nq)), np.zeros(0, dtype=int)
+        return z, zq, zi, zi, z, z, zi, zq, zq
+
+    def _with_carry(self, s, T, Lc, dcode, dur, node):
+        """The candidates with a finite carry: ``(s, T, labels, direction codes, D, C, node,
+        hold-end q, hold-end qd)`` (the hold's end NaN at rest)."""
+        xs = s[node]
+        QH = np.full(T.shape, np.nan)
+        QDH = np.full(T.shape, np.nan)
+        if not self.matched:
+            C = carry_durations(self.law, T, self.place)
+        else:
+            C = np.full(len(T), math.inf)
+            xs_h = xs + self.conveyor.speed * self.hold
+            ends, spent = hold_end_states(self.scenario, T, Lc, xs, xs_h)
+            self.evaluations += spent
+            for i, st in enumerate(ends):
+                if st is not None:
+                    QH[i], QDH[i] = st
+                    C[i] = carry_duration(self.law, st[0], self.place, st[1], self.robot)
+        ok = np.isfinite(C)
+        return xs[ok], T[ok], Lc[ok], dcode[ok], dur[ok], C[ok], node[ok], QH[ok], QDH[ok]
+
+    def _set_rows(self, xs, T, Lc, dcode, D, C, node, QH, QDH) -> None:
+        self.s, self.targets, self.labels, self.dcodes = xs, T, Lc, dcode
+        self.D, self.C, self.node = D, C, node
+        self.q_hold, self.qd_hold = QH, QDH
+        self.g = self.c1 * xs - D
+        self.f = self.c1 * xs + self.hold + C + self.release
+        order = np.argsort(-self.g, kind="stable")
+        self._neg_g = (-self.g[order]).tolist()
+        fo, so = self.f[order], xs[order]
+        self._f_min = np.minimum.accumulate(fo).tolist() if len(fo) else []
+        self._s_min = np.minimum.accumulate(so).tolist() if len(so) else []
+        self._f_arg = _running_argmin(fo, order)
+        self._s_arg = _running_argmin(so, order)
+        self.g_max = float(self.g.max()) if len(self.g) else -math.inf
+        self._index = {(int(n), int(lab), int(d)): i for i, (n, lab, d) in enumerate(zip(node, Lc, dcode))}
+
+    def drop(self, row: int) -> None:
+        """Remove candidate ``row`` (a catch the execution check refused)."""
+        keep = np.ones(len(self.s), dtype=bool)
+        keep[row] = False
+        self._set_rows(self.s[keep], self.targets[keep], self.labels[keep], self.dcodes[keep], self.D[keep],
+                       self.C[keep], self.node[keep], self.q_hold[keep], self.qd_hold[keep])
+
+    # ------------------------------------------------------------------ queries
+    def __len__(self) -> int:
+        return len(self.s)
+
+    def latest_start(self, c2: float) -> float:
+        """The latest start time [s] from which an object with line offset ``c2`` [s] can still
+        be caught (``-inf``: never)."""
+        return c2 + self.g_max
+
+    def _count(self, tau: float) -> int:
+        return bisect.bisect_right(self._neg_g, -tau)
+
+    def finish(self, c2: float, t: float) -> float:
+        """The earliest cycle end [s] (release done) of an object with ``t_o(s) = c1 s + c2``
+        for a cycle starting at ``t`` [s]; ``inf`` if no admissible catch remains."""
+        k = bisect.bisect_right(self._neg_g, c2 - t)
+        return c2 + self._f_min[k - 1] if k else math.inf
+
+    def earliest(self, c2: float, t: float) -> float:
+        """The earliest catch time [s] of such an object from a start at ``t`` [s] (``inf``)."""
+        k = bisect.bisect_right(self._neg_g, c2 - t)
+        return c2 + self.c1 * self._s_min[k - 1] if k else math.inf
+
+    def best_row(self, c2: float, t: float, rule: str) -> int | None:
+        """The candidate the rule picks: ``"cycle"`` (earliest cycle end) or ``"earliest"``
+        (earliest catch); None if none is admissible."""
+        k = bisect.bisect_right(self._neg_g, c2 - t)
+        if not k:
+            return None
+        return self._f_arg[k - 1] if rule == "cycle" else self._s_arg[k - 1]
+
+    def point(self, row: int) -> PickPoint:
+        """The grid's catch ``row`` as a :class:`PickPoint`."""
+        key = (int(self.labels[row]), DIRECTIONS[int(self.dcodes[row])])
+        q = self.targets[row].copy()
+        q.setflags(write=False)
+        qh = qdh = None
+        if self.matched:
+            qh, qdh = self.q_hold[row].copy(), self.qd_hold[row].copy()
+        return PickPoint(float(self.s[row]), q, key, float(self.D[row]), float(self.C[row]), qh, qdh)
+
+    # ------------------------------------------------------------------ exact evaluations
+    def _hold_end(self, x: float, q, key):
+        """The hold's end state from the catch ``q`` at ``x`` (its end only: the executed catch's
+        hold is checked at every sample by the caller)."""
+        st, spent = hold_end_states(self.scenario, np.asarray(q, dtype=float)[None, :], np.array([key[0]]),
+                                    np.array([x]), np.array([x + self.conveyor.speed * self.hold]),
+                                    step=math.inf, check_start=True)
+        self.evaluations += spent
+        return (None, None) if st[0] is None else st[0]
+
+    def evaluate(self, x: float, key: tuple) -> PickPoint | None:
+        """The exact catch at ``x`` [m] on curve ``key``: approach, hold end and carry (None
+        where the curve does not reach ``x`` or the carry is impossible)."""
+        self.evaluations += 1
+        rec = self.am.arrival_on(x, key)
+        if not rec.reachable or not math.isfinite(rec.duration):
+            return None
+        q = rec.q
+        qh = qdh = None
+        if self.matched:
+            qh, qdh = self._hold_end(x, q, key)
+            if qh is None:
+                return None
+            c = carry_duration(self.law, qh, self.place, qdh, self.robot)
+        else:
+            c = carry_duration(self.law, q, self.place, None, self.robot)
+        if not math.isfinite(c):
+            return None
+        return PickPoint(float(x), q, key, float(rec.duration), float(c), qh, qdh)
+
+    def _same_curve(self, row: int, step: int) -> int | None:
+        j = self._index.get((int(self.node[row]) + step, int(self.labels[row]), int(self.dcodes[row])))
+        if j is None or float(np.max(np.abs(self.targets[j] - self.targets[row]))) >= _JUMP:
+            return None
+        return j
+
+    def refine(self, row: int, c2: float, t: float, rule: str) -> PickPoint:
+        """The chosen candidate moved between its neighbouring nodes on its curve to where the
+        rule does better with exact evaluations: ``"earliest"``, the admissible boundary
+        before the node (regula falsi on ``t_o - t - D``, to 1e-12 s); ``"cycle"``, that
+        boundary where the cycle ends there sooner, or the cycle end's minimum where the node
+        values bracket one (golden section, to 1e-5 m). Never worse than the node."""
+        best = self.point(row)
+        key = best.key
+        c1 = self.c1
+        tau = t - c2
+
+        def phi(x):
+            self.evaluations += 1
+            r = self.am.arrival_on(x, key)
+            return (c1 * x - tau - r.duration if r.reachable else -math.inf), r
+
+        def e(p):
+            return c1 * p.s + p.carry
+
+        lo = best.s
+        e_lo = None
+        prev = self._same_curve(row, -1)
+        if prev is not None:
+            xa = float(self.s[prev])
+            fa = float(self.g[prev]) - tau
+            if fa < 0.0:  # the admissible boundary lies between the nodes
+                x, fx, r = nonnegative_end(phi, xa, fa, best.s, float(self.g[row]) - tau, ftol=1e-12, xtol=1e-12)
+                p = self.evaluate(x, key) if r is not None and fx >= 0.0 else None
+                if p is not None and cost_ok(p, c1, c2, t) and (rule != "cycle" or e(p) <= e(best)):
+                    if rule != "cycle":
+                        return p
+                    lo, e_lo, best = x, e(p), p
+                elif p is not None and cost_ok(p, c1, c2, t):
+                    lo, e_lo = x, e(p)
+            else:
+                lo, e_lo = xa, float(self.f[prev] - self.hold - self.release)
+        if rule != "cycle":
+            return best
+        e_node = float(self.f[row] - self.hold - self.release)
+        nxt = self._same_curve(row, +1)
+        hi, e_hi = float(self.s[row]), None
+        if nxt is not None and float(self.g[nxt]) >= tau:
+            hi, e_hi = float(self.s[nxt]), float(self.f[nxt] - self.hold - self.release)
+        # a minimum between the nodes only where the node is below both ends of its stretch
+        if e_lo is None or not (e_node < e_lo and (e_hi is None or e_node <= e_hi)):
+            return best
+        if hi - lo <= 1e-6:
+            return best
+
+        def cost(x):
+            p = self.evaluate(x, key)
+            if p is None or not cost_ok(p, c1, c2, t):
+                return math.inf, p
+            return e(p), p
+
+        _, p_best = _golden(cost, lo, hi, 1e-5)
+        if p_best is not None and cost_ok(p_best, c1, c2, t) and e(p_best) < e(best):
+            best = p_best
+        return best
+
+
+def cost_ok(p: PickPoint, c1: float, c2: float, t: float) -> bool:
+    """Is the catch ``p`` admissible for a start at ``t`` (``t + D <= t_o``)?"""
+    return c1 * p.s + c2 - t - p.approach >= 0.0
+
+
+def _running_argmin(values: np.ndarray, order: np.ndarray) -> list:
+    """Per prefix of ``values`` (in ``order``), the original index of its minimum (the first)."""
+    out, best, arg = [], math.inf, -1
+    for v, i in zip(values.tolist(), order.tolist()):
+        if v < best:
+            best, arg = v, i
+        out.append(arg)
+    return out
+
+
+def _golden(f, a: float, b: float, xtol: float):
+    """Golden-section minimum of ``x -> (value, payload)`` on ``[a, b]``: ``(x, payload)`` of
+    the smallest value seen (None if every value was inf)."""
+    best_v, best = math.inf, (None, None)
+    x1, x2 = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
+    f1, p1 = f(x1)
+    f2, p2 = f(x2)
+    for v, x, p in ((f1, x1, p1), (f2, x2, p2)):
+        if v < best_v:
+            best_v, best = v, (x, p)
+    while b - a > xtol:
+        if f1 <= f2:
+            b, x2, f2 = x2, x1, f1
+            x1 = b - _GOLDEN * (b - a)
+            f1, p1 = f(x1)
+            if f1 < best_v:
+                best_v, best = f1, (x1, p1)
+        else:
+            a, x1, f1 = x1, x2, f2
+            x2 = a + _GOLDEN * (b - a)
+            f2, p2 = f(x2)
+            if f2 < best_v:
+                best_v, best = f2, (x2, p2)
+    return best

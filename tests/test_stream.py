@@ -1,0 +1,264 @@
+"""A pick-and-place cell on a stream of objects (issue 20): every pick checked by independent
+computation (Pinocchio FK of the joint target on the object's grasp point, the joint limits, the
+catch rule, the approach / hold / carry times against the closed-form trapezoid or Ruckig called
+directly), the cycles' order, the whole run's trajectory; the ``cycle`` rule's catch point."""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from intercept import Scenario, plan
+from intercept.models.cell import Cell
+from intercept.models.conveyor import ConveyedObject
+from intercept.stream import ModelCache, periodic_arrivals, poisson_arrivals, simulate
+
+POLICIES = ("fifo", "spt", "cycle", "optimal")
+
+
+@functools.lru_cache(maxsize=None)
+def cell(kind: str) -> Scenario:
+    """The cells under test: the UR5 preset front-center (place away from the belt's centre,
+    release 0.1 s), the IRB 120 example, and front-center velocity-matched with a 0.2 s hold."""
+    if kind == "irb120":
+        sc = Scenario.from_file(_root() / "examples" / "irb120-belt.json")
+        return sc.replace(cell=Cell(release_time=0.05))
+    sc = Scenario.preset("front-center")
+    place = sc.q0 + np.array([0.5, 0.1, -0.1, 0.0, 0.0, 0.3])
+    sc = sc.replace(cell=Cell(place=place, release_time=0.1))
+    if kind == "matched":
+        sc = sc.replace(catch="velocity-matched", grasp_hold=0.2)
+    return sc
+
+
+def _root():
+    from pathlib import Path
+
+    return Path(__file__).resolve().parent.parent
+
+
+@functools.lru_cache(maxsize=None)
+def runs(kind: str):
+    sc = cell(kind)
+    objs = poisson_arrivals(sc, rate=1.6, count=24 if kind == "matched" else 36, seed=7,
+                            offset_spread=0.0 if kind == "matched" else 0.16, yaw_spread=0.6)
+    cache = ModelCache(sc)
+    return sc, objs, {p: simulate(sc, objs, policy=p, horizon=6, cache=cache) for p in POLICIES}
+
+
+# ------------------------------------------------------------------ independent references
+def _trapezoid(d, v, a) -> float:
+    """Synchronised rest-to-rest time: the slowest joint's closed-form trapezoid."""
+    d = np.abs(np.asarray(d, dtype=float))
+    t = np.where(d < v * v / a, 2.0 * np.sqrt(d / a), d / v + v / a)
+    return float(t.max())
+
+
+def _ruckig(q0, v0, q1, v1, robot) -> float:
+    """Ruckig's time-optimal synchronised duration with unlimited jerk (the trapezoid law's
+    state-to-state motion), called directly."""
+    import ruckig
+
+    n = robot.nq
+    otg, inp, out = ruckig.Ruckig(n), ruckig.InputParameter(n), ruckig.Trajectory(n)
+    inp.current_position, inp.current_velocity, inp.current_acceleration = list(q0), list(v0), [0.0] * n
+    inp.target_position, inp.target_velocity, inp.target_acceleration = list(q1), list(v1), [0.0] * n
+    inp.max_velocity, inp.max_acceleration = robot.v_max.tolist(), robot.a_max.tolist()
+    inp.max_jerk = [math.inf] * n
+    assert otg.calculate(inp, out) in (ruckig.Result.Working, ruckig.Result.Finished)
+    return float(out.duration)
+
+
+def _grasp_pose(sc: Scenario, rec: dict, t: float):
+    """Where the object's grasp is at time ``t``, from the scenario's numbers: the belt point
+    plus the lateral offset (to the left of the belt direction) and the grasp height; the tool's
+    z axis down, its x axis at grasp_yaw + yaw from the belt direction."""
+    c = sc.conveyor
+    d = np.asarray(c.direction)
+    left = np.array([-d[1], d[0], 0.0])
+    s = rec["s_detect"] + c.speed * (t - rec["t_detect"])
+    p = np.asarray(c.origin) + s * d + rec["offset"] * left + np.array([0.0, 0.0, c.grasp_height])
+    psi = c.grasp_yaw + rec["yaw"]
+    x = math.cos(psi) * d + math.sin(psi) * left
+    z = np.array([0.0, 0.0, -1.0])
+    return s, p, np.column_stack([x, np.cross(z, x), z])
+
+
+def _fk(robot, q):
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, np.asarray(q, dtype=float))
+    M = data.oMf[robot.tool_frame_id]
+    return M.translation.copy(), M.rotation.copy()
+
+
+def _tool_velocity(robot, q, qd):
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, np.asarray(q, float), np.asarray(qd, float))
+    pin.updateFramePlacements(robot.model, data)
+    v = pin.getFrameVelocity(robot.model, data, robot.tool_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    return v.linear.copy(), v.angular.copy()
+
+
+# ------------------------------------------------------------------ every pick
+@pytest.mark.parametrize("kind", ["ur5", "irb120", "matched"])
+@pytest.mark.parametrize("policy", POLICIES)
+def test_every_pick_is_valid_by_independent_computation(kind, policy):
+    sc, objs, res = runs(kind)
+    run = res[policy]
+    robot, conv = sc.robot, sc.conveyor
+    place = np.asarray(sc.place)
+    release = sc.cell.release_time
+    hold = sc.grasp_hold
+    matched = sc.catch == "velocity-matched"
+    picks = run.picks
+    assert picks, "nothing picked"
+    assert run.summary["picked"] == len(picks) and run.summary["objects"] == len(objs)
+    prev_end = sc.t_now
+    for k, r in enumerate(picks):
+        start = np.asarray(sc.q0) if r["approach_from"] == "start" else place
+        assert r["approach_from"] == ("start" if k == 0 and run.home is None and not np.array_equal(sc.q0, place)
+                                      else "place")
+        # the grasp: FK of q on the object's grasp point (offset, yaw) at catch_time
+        s, p, R = _grasp_pose(sc, r, r["catch_time"])
+        pos, rot = _fk(robot, r["q"])
+        assert np.max(np.abs(pos - p)) < 1e-9 and np.max(np.abs(rot - R)) < 1e-9
+        assert r["s"] == pytest.approx(s, abs=1e-9)
+        # inside the window, the hold too; within the joint limits
+        assert conv.s_min - 1e-9 <= s and s + conv.speed * hold <= conv.s_max + 1e-9
+        q = np.asarray(r["q"])
+        assert np.all(q >= robot.q_lower - 1e-12) and np.all(q <= robot.q_upper + 1e-12)
+        # cycles never overlap, in order
+        assert r["approach_start"] >= prev_end - 1e-12
+        assert r["t_detect"] <= r["approach_start"] + 1e-12  # it was seen when the robot chose it
+        if not matched:
+            d = _trapezoid(q - start, robot.v_max, robot.a_max)
+            assert r["approach_time"] == pytest.approx(d, abs=1e-9)
+            assert r["arrival"] - r["approach_start"] == pytest.approx(d, abs=1e-9)
+            assert r["arrival"] <= r["catch_time"] + 1e-9  # at rest: early and waits, or on time
+            assert r["grasp_end"] == r["catch_time"]
+            carry = _trapezoid(place - q, robot.v_max, robot.a_max)
+        else:
+            J = pin.computeFrameJacobian(robot.model, robot.model.createData(), q, robot.tool_frame_id,
+                                         pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            qd = np.linalg.solve(J, np.concatenate([conv.direction * conv.speed, np.zeros(3)]))
+            d = _ruckig(start, np.zeros(robot.nq), q, qd, robot)
+            assert r["approach_time"] == pytest.approx(d, abs=1e-7)
+            assert r["catch_time"] - r["approach_start"] >= d - 1e-9  # the approach fits
+            assert r["arrival"] == r["catch_time"]
+            assert r["grasp_end"] - r["catch_time"] == pytest.approx(hold, abs=1e-12)
+            cyc = next(c for c in run.cycles if c["id"] == r["id"])
+            qh, qdh = np.asarray(cyc["q_hold"]), np.asarray(cyc["qd_hold"])
+            _, p_end, R_end = _grasp_pose(sc, r, r["grasp_end"])
+            pos_h, rot_h = _fk(robot, qh)
+            assert np.max(np.abs(pos_h - p_end)) < 1e-9 and np.max(np.abs(rot_h - R_end)) < 1e-9
+            lin, ang = _tool_velocity(robot, qh, qdh)
+            assert np.max(np.abs(lin - conv.direction * conv.speed)) < 1e-9 and np.max(np.abs(ang)) < 1e-9
+            carry = _ruckig(qh, qdh, place, np.zeros(robot.nq), robot)
+        assert r["carry_time"] == pytest.approx(carry, abs=1e-7)
+        assert r["carry_end"] - r["grasp_end"] == pytest.approx(carry, abs=1e-7)
+        assert r["release_end"] - r["carry_end"] == pytest.approx(release, abs=1e-12)
+        prev_end = r["release_end"]
+    for r in run.records:
+        assert r["status"] in ("picked", "lost")
+        if r["status"] == "lost":  # lost when the robot was free and no catch remained
+            assert r["lost_at"] >= r["t_detect"] - 1e-12
+
+
+@pytest.mark.parametrize("kind", ["ur5", "matched"])
+def test_the_whole_run_trajectory_is_continuous_and_within_limits(kind):
+    sc, _, res = runs(kind)
+    run = res["optimal"]
+    robot = sc.robot
+    dt = 0.004
+    tr = run.trajectory(dt)
+    t, q, qd, qdd = tr.t, tr.q, tr.qd, tr.qdd
+    h = np.diff(t)[:, None]
+    assert np.all(h > 0) and np.max(h) <= dt + 1e-12
+    # continuous q and qd: no step larger than the limits allow over one sample
+    assert np.all(np.abs(np.diff(q, axis=0)) <= robot.v_max * h * (1 + 1e-6) + 1e-9)
+    assert np.all(np.abs(np.diff(qd, axis=0)) <= robot.a_max * h * (1 + 1e-6) + 1e-9)
+    assert np.all(q >= robot.q_lower - 1e-9) and np.all(q <= robot.q_upper + 1e-9)
+    assert np.all(np.abs(qd) <= robot.v_max * (1 + 1e-9)) and np.all(np.abs(qdd) <= robot.a_max * (1 + 1e-6))
+    # at each catch the sampled pose is the record's, on the object
+    for r in run.picks:
+        k = int(np.argmin(np.abs(t - r["catch_time"])))
+        assert t[k] == pytest.approx(r["catch_time"], abs=1e-12)
+        assert np.max(np.abs(q[k] - np.asarray(r["q"]))) < 1e-9
+        assert tr.object_id[k] == r["id"]
+        _, p, _ = _grasp_pose(sc, r, t[k])
+        assert np.max(np.abs(tr.tool[k] - p)) < 1e-8
+    phases = set(tr.phase)
+    assert {"approach", "carry", "release"} <= phases
+    assert ("hold" in phases) == (kind == "matched")
+    # the robot is at the place, at rest, during every release
+    rel = np.array([ph == "release" for ph in tr.phase])
+    assert np.max(np.abs(q[rel] - np.asarray(sc.place))) < 1e-12 and np.max(np.abs(qd[rel])) == 0.0
+
+
+def test_cycle_policy_catches_later_to_end_sooner():
+    """The cycle rule's catch point minimises the cycle end, not the catch time: on
+    front-center from the place at rest the earliest catch (the planner's) and the cycle-optimal
+    catch differ, and the later catch ends its cycle sooner (a regression case: the path taken
+    is the golden-section refinement between nodes, not the admissible boundary)."""
+    sc = Scenario.preset("front-center")
+    cache = ModelCache(sc)
+    obj = sc.obj
+    m = cache.get("place", obj)
+    c1, c2 = sc.object_line
+    early = m.refine(m.best_row(c2, 0.0, "earliest"), c2, 0.0, "earliest")
+    cyc = m.refine(m.best_row(c2, 0.0, "cycle"), c2, 0.0, "cycle")
+    ref = plan(sc, tol=1e-6)
+    assert c1 * early.s + c2 == pytest.approx(ref.catch_time, abs=1e-5)  # the planner's earliest catch
+    assert cyc.s > early.s + 0.05
+    end_early = c1 * early.s + c2 + _trapezoid(sc.q0 - early.q, sc.robot.v_max, sc.robot.a_max)
+    end_cycle = c1 * cyc.s + c2 + _trapezoid(sc.q0 - cyc.q, sc.robot.v_max, sc.robot.a_max)
+    assert end_cycle < end_early - 0.03  # 39 ms sooner
+    assert not np.isclose(cyc.s, m.s).any()  # between nodes: refined
+    run = simulate(sc, [obj], policy="cycle")
+    assert run.records[0]["catch_time"] + run.records[0]["carry_time"] == pytest.approx(end_cycle, abs=1e-9)
+
+
+@pytest.mark.parametrize("name", ["front-center", "front-begin", "rear-center", "front-end"])
+def test_spt_first_pick_is_the_planners_earliest_catch(name):
+    """One object, the robot at the place (q0): spt's catch is plan()'s (which searches the
+    same t_r exactly) within its tolerance, never earlier."""
+    sc = Scenario.preset(name)
+    ref = plan(sc, tol=1e-6)
+    run = simulate(sc, [sc.obj], policy="spt")
+    rec = run.records[0]
+    if not ref.found:
+        assert rec["status"] == "lost"
+        return
+    assert rec["status"] == "picked"
+    assert rec["catch_time"] >= ref.catch_time - 1e-5
+    assert rec["catch_time"] == pytest.approx(ref.catch_time, abs=2e-3)
+
+
+def test_an_object_past_the_window_is_lost_and_nothing_is_picked_after_it_left():
+    sc = Scenario.preset("front-center")
+    c = sc.conveyor
+    gone = ConveyedObject(c.s_max + 0.01, 0.0, id="gone")  # already past the window when seen
+    late = ConveyedObject(c.s_max - 0.01, 0.0, id="late")  # leaves the window before the robot can get there
+    ok = ConveyedObject(-0.6, 0.0, id="ok")
+    run = simulate(sc, [gone, late, ok], policy="fifo")
+    st = {r["id"]: r["status"] for r in run.records}
+    assert st == {"gone": "lost", "late": "lost", "ok": "picked"}
+
+
+def test_periodic_stream_and_release_time_set_the_pace():
+    """Objects on the belt line every 0.5 m at 0.8 m/s: a steady cycle (each pick the same
+    motion from the place): the picks repeat with the same catch point and cycle time."""
+    sc = Scenario.preset("front-center").replace(cell=Cell(release_time=0.2))
+    objs = periodic_arrivals(sc, pitch=1.2, count=8, seed=0)
+    run = simulate(sc, objs, policy="cycle")
+    picks = run.picks
+    assert len(picks) == 8
+    later = picks[1:]
+    assert max(r["s"] for r in later) - min(r["s"] for r in later) < 1e-9
+    assert all(r["release_end"] - r["carry_end"] == pytest.approx(0.2) for r in picks)
+    period = 1.2 / sc.conveyor.speed
+    assert run.summary["picks_per_min"] == pytest.approx(60.0 / period, rel=0.2)
