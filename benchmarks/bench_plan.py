@@ -20,6 +20,12 @@ shipped ur5 and irb120) and per scenario:
 
 The targets of issue 7 are printed with each line: t_r <= 20 units, first plan <= 700 units,
 next object <= 400 units, load <= 3 ms.
+
+A second table sets the catch rules side by side (issue 19), each case under the at-rest rule,
+the velocity-matched rule, and the velocity-matched rule with a 0.2 s hold, all in the same run:
+the first plan after a load and a further object, as a ratio to the at-rest figure of the same
+case (the ur5 presets and two irb120 scenarios; the worst case over them against the targets:
+velocity-matched <= 3x / <= 2x, with the hold <= 5x / <= 3x). ``--rules-only`` prints just it.
 """
 
 from __future__ import annotations
@@ -43,6 +49,68 @@ CASES = [  # (label, loader)
     ("irb120 irb120-belt", lambda: Scenario.from_file(ROOT / "examples" / "irb120-belt.json")),
 ]
 TARGETS = {"t_r": 20, "first plan": 700, "next object": 400}
+RULES = (("at-rest", 0.0), ("velocity-matched", 0.0), ("velocity-matched", 0.2))
+RULE_TARGETS = {("velocity-matched", 0.0): (3.0, 2.0), ("velocity-matched", 0.2): (5.0, 3.0)}
+
+
+def _irb120_rear():
+    """irb120-belt with the tool behind the robot (the base turned by pi): two swivel curves."""
+    sc = Scenario.from_file(ROOT / "examples" / "irb120-belt.json")
+    q0 = np.array(sc.q0, dtype=float)
+    q0[0] = np.pi * 0.9
+    return sc.replace(q0=q0, name="irb120-belt-rear")
+
+
+RULE_CASES = [(f"ur5 {name}", (lambda name=name: Scenario.preset(name))) for name in (
+    "front-begin", "front-center", "front-end", "rear-center", "rear-center-cw", "rear-center-ccw",
+    "rear-center-any-branch", "too-fast")] + [
+    ("irb120 irb120-belt", lambda: Scenario.from_file(ROOT / "examples" / "irb120-belt.json")),
+    ("irb120 irb120-belt-rear", _irb120_rear),
+]
+
+
+def measure_rules(label: str, load, repeat: int) -> dict:
+    """First plan and further object (CPU medians [s]) of ``load()`` under every rule of
+    :data:`RULES`; the objects of the further plans are the same for every rule."""
+    out = {"label": label}
+    for rule, hold in RULES:
+        rng = np.random.default_rng(1)
+        firsts, nexts, statuses = [], [], []
+        for _ in range(repeat):
+            fresh = load().replace(catch=rule, grasp_hold=hold)  # a new robot: nothing cached
+            t0 = time.process_time()
+            sol = plan(fresh)
+            firsts.append(time.process_time() - t0)
+            statuses.append(sol.status.value)
+            for _ in range(3):
+                obj = ConveyedObject(fresh.obj.s_detect + float(rng.uniform(-0.1, 0.1)), fresh.obj.t_detect + float(rng.uniform(0.0, 0.2)))
+                nxt = fresh.replace(obj=obj)
+                t0 = time.process_time()
+                plan(nxt)
+                nexts.append(time.process_time() - t0)
+        out[(rule, hold)] = (statuses[0], statuses[0], statistics.median(firsts), statistics.median(nexts))
+    return out
+
+
+def print_rules(rows: list) -> dict:
+    """The catch-rule table; returns the worst ratios per rule."""
+    print(f"\n{'scenario':28s} {'at-rest first / next':>22s} {'matched first / next':>24s} {'matched+hold 0.2 s first / next':>34s}")
+    worst: dict = {k: [0.0, 0.0] for k in RULE_TARGETS}
+    for r in rows:
+        _, _, f0, n0 = r[RULES[0]]
+        cells = [f"{f0 * 1e3:8.2f} ms {n0 * 1e3:7.3f} ms"]
+        for key in RULES[1:]:
+            status, _, f, n = r[key]
+            rf, rn = f / f0, n / n0
+            worst[key][0], worst[key][1] = max(worst[key][0], rf), max(worst[key][1], rn)
+            cells.append(f"{rf:6.1f}x {rn:5.1f}x ({status[:4]})")
+        print(f"{r['label']:28s} {cells[0]:>22s} {cells[1]:>24s} {cells[2]:>34s}")
+    for key, (tf, tn) in RULE_TARGETS.items():
+        wf, wn = worst[key]
+        print(f"worst {key[0]} hold {key[1]:g} s: first plan {wf:.1f}x (target <= {tf:g}x: {'ok' if wf <= tf else 'over'}), "
+              f"further object {wn:.1f}x (target <= {tn:g}x: {'ok' if wn <= tn else 'over'})")
+    print("ratios: CPU time to the at-rest figure of the same case, this run (medians); status of the first plan in ()")
+    return worst
 
 
 def cpu_median(fn, repeat: int) -> float:
@@ -100,8 +168,14 @@ def main(argv=None) -> list[dict]:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=40, help="repetitions per figure (default 40)")
     ap.add_argument("--quick", action="store_true", help="tiny size (the test suite's run)")
+    ap.add_argument("--rules-only", action="store_true", help="only the catch-rule table")
     args = ap.parse_args(argv)
     repeat = 3 if args.quick else max(3, args.repeat)
+    rule_rows = [measure_rules(label, load, 1 if args.quick else max(3, repeat // 4))
+                 for label, load in (RULE_CASES[:2] if args.quick else RULE_CASES)]
+    if args.rules_only:
+        print_rules(rule_rows)
+        return rule_rows
     rows = [measure(label, load, repeat) for label, load in CASES]
     print(f"{'scenario':28s} {'FK unit':>8s} {'load':>9s} {'t_r':>14s} {'t_r vec/pt':>14s} "
           f"{'first plan':>18s} {'next object':>18s} {'evals':>10s}")
@@ -117,6 +191,7 @@ def main(argv=None) -> list[dict]:
               f"{f(r['next'], 'next object'):>18s} {r['evals']:4d}/{r['next_evals']:<4d}")
     print("units: one pinocchio.framesForwardKinematics call on the same robot, this run (CPU time);"
           " evals: first plan / next object; 'ok' / '>tg': within / over the issue-7 target")
+    print_rules(rule_rows)
     return rows
 
 

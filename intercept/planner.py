@@ -201,6 +201,13 @@ def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, d
             return []
         s_a, q_a = pc.probe, rec.q
         nodes: list = []
+    elif scenario.timing != "ruckig":
+        # the hold limits do not need the piece's exact ends: the cells next to them reach the
+        # nodes outside, and the ends are located when the search needs them (as without a hold)
+        e_l = sn[pc.first] if pc.left_out is None else sn[pc.left_out]
+        e_r = sn[pc.last] if pc.right_out is None else sn[pc.right_out]
+        s_a, q_a = sn[pc.first], table.targets[pc.key][pc.first]
+        nodes = list(range(pc.first, pc.last + 1))
     else:
         e_l = sn[pc.first] if pc.left_out is None else am.located_edge(pc, "left", table)[0]
         e_r = sn[pc.last] if pc.right_out is None else am.located_edge(pc, "right", table)[0]
@@ -213,6 +220,7 @@ def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, d
         kept.move_to_end(ck)
     else:
         spans: dict = {}
+        cl = None
         if scenario.timing != "ruckig":
             # the limits along the IK curve itself, once per robot, belt and curve (models/hold_limits.py)
             cl = curve_limits(scenario.robot, conv, am.backend, pc.key[0], table.s, table.raws[pc.key])
@@ -233,7 +241,8 @@ def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, d
             hit = _intersect(allowed(q_a, s_a), [(e_l, e_r)])
         else:
             T = table.targets[pc.key]
-            per_node = [allowed(T[i], sn[i]) for i in nodes]
+            per_node = ([allowed(T[i], sn[i]) for i in nodes] if cl is None
+                        else cl.allowed_at_nodes(nodes, T[nodes], travel, conv.s_max))
             cells = [((e_l, sn[nodes[0]]), per_node[0])]
             for k in range(len(nodes) - 1):
                 both = per_node[k] if per_node[k] is per_node[k + 1] else _intersect(per_node[k], per_node[k + 1])
@@ -251,6 +260,7 @@ def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, d
             kept.popitem(last=False)
     out = []
     t_now = scenario.t_now
+    rough = scenario.timing != "ruckig" and not pc.island
     for u, w in hit:
         u, w = max(u, e_l, lo), min(w, e_r, hi)
         if not w > u:
@@ -259,9 +269,34 @@ def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, d
             probe = pc.probe if u < pc.probe < w else None
             out.append(SearchPiece(t_r, [], [], u, u, None, w, w, None, probe=probe, tag=pc, dt_r=dt_r))
             continue
+        # rough ends (the nodes outside, see above): where a stretch reaches into the cell next
+        # to a piece end, its start (end) is that end, located when the search needs it; a
+        # stretch lying inside such a cell is cut by the located end now
+        lazy_l = lazy_r = False
+        if rough and pc.left_out is not None and u < sn[pc.first]:
+            if w >= sn[pc.first]:
+                lazy_l = True
+            else:
+                u = max(u, am.located_edge(pc, "left", table)[0])
+        if rough and pc.right_out is not None and w > sn[pc.last]:
+            if u <= sn[pc.last]:
+                lazy_r = True
+            else:
+                w = min(w, am.located_edge(pc, "right", table)[0])
+        if not w > u:
+            continue
         i, j = bisect.bisect_right(sn, u, pc.first, pc.last + 1), bisect.bisect_left(sn, w, pc.first, pc.last + 1)
         xs, values, memo = _tabulated(table, pc, i, j, t_now, _kept(am, table))
-        out.append(SearchPiece(t_r, xs, values, u, u, None, w, w, None, tag=pc, dt_r=dt_r, memo=memo, memo_shift=t_now))
+
+        def edge(side, pc=pc, u=u, w=w):
+            e, n, dur = am.located_edge(pc, side, table)
+            x = max(e, u) if side == "left" else min(e, w)
+            return x, n, (t_now + dur if dur is not None and x == e else None)
+
+        out.append(SearchPiece(t_r, xs, values,
+                               None if lazy_l else u, u, (lambda edge=edge: edge("left")) if lazy_l else None,
+                               None if lazy_r else w, w, (lambda edge=edge: edge("right")) if lazy_r else None,
+                               tag=pc, dt_r=dt_r, memo=memo, memo_shift=t_now))
     return out
 
 
@@ -275,7 +310,9 @@ def hold_windows(scenario: Scenario) -> dict:
         return out
     pieces, _, _ = _search_pieces(scenario, window)
     for p in pieces:
-        out.setdefault(tuple(p.tag.key), []).append((p.start, p.end))
+        start = p.start if p.start is not None else p.locate_start()[0]
+        end = p.end if p.end is not None else p.locate_end()[0]
+        out.setdefault(tuple(p.tag.key), []).append((start, end))
     return out
 
 

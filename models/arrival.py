@@ -30,7 +30,7 @@ from intercept.exceptions import InterceptError, InvalidInput
 from .analytic_ik import branch_name
 from .dip import AS_IS, DOWN, NEAREST, UP, dip_upper_bound
 from .hold import CATCH_RULES, target_state, target_velocities, target_velocity
-from .timing.state import state_duration_1, state_durations
+from .timing.state import state_duration_1, state_durations, state_margin_1
 from .arrival_table import DIRECTIONS, ArrivalTable, Piece, TableMixin
 from .robot import Robot
 
@@ -283,6 +283,33 @@ class ArrivalModel(TableMixin):
                 self._label_hint[label] = i
                 return ((qs[i], label),)
         return ()
+
+    def matched_margin(self, x: float, key: tuple, held, nearest=()) -> tuple[float, list | None]:
+        """How far [mixed units] the velocity-matched arrival on curve ``key`` at ``x`` [m] is
+        from an edge, with the 2*pi multiples ``held``: the smallest of the joint-limit slack
+        [rad] (turning direction included), the relative velocity slack ``1 - |qd| / v_max`` and
+        the position-range slack [rad] of the motion to that state; >= 0 where the curve exists
+        (continuous along it where the slowest joint and Ruckig's profile choice do not switch).
+        ``nearest``: joints whose held representative is the nearest to the start angle, which
+        stays the one chosen while within pi of it (``pi - |target - q0|``, a switch point).
+        Returns it with the raw IK solution (None where the branch has none: margin -1)."""
+        label, direction = key
+        q = self.raw_on(x, label)
+        if q is None:
+            return -1.0, None
+        margin = self.slack(q, direction, held)
+        target = [v + TWO_PI * k if r else v for v, k, r in zip(q, held, self._rev_l)]
+        for j in nearest:
+            margin = min(margin, math.pi - abs(target[j] - self._q0_l[j]))
+        qd = target_velocity(self.robot, self.conveyor, q)
+        if qd is None:
+            return min(margin, -1.0), q
+        qd = qd.tolist()
+        margin = min(margin, min(1.0 - abs(a) / v for a, v in zip(qd, self._v_l)))
+        if margin < 0.0:
+            return margin, q
+        _, rs = state_margin_1(self._q0_l, target, self._v0_l, qd, self._v_l, self._a_l, self._lo_l, self._hi_l)
+        return min(margin, rs), q
 
     def _matched_velocity(self, q) -> list | None:
         """``J(q)^+ [v; 0]`` as a list, None where singular or beyond a velocity limit."""

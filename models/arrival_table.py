@@ -253,6 +253,56 @@ class TableMixin:
                 side = -1
         return a, spent
 
+    def _matched_root(self, key: tuple, x_in: float, x_out: float, held, xtol: float, T_in, T_out
+                      ) -> tuple[float | None, int]:
+        """Illinois on :meth:`matched_margin` (the multiples ``held``) between ``x_in`` on the
+        curve and ``x_out`` off it; the zero is kept where the arrival is on the curve there
+        and off it ``xtol`` further (nearer ``T_in`` than ``T_out`` where both exist), else None.
+        Returns it with the point evaluations spent."""
+        first = 1 if self._swivel_joint else 0  # the base's representative follows the turning rule
+        nearest = [j for j in range(first, len(held)) if self._rev_l[j] and abs(T_in[j] - self._q0_l[j]) <= math.pi]
+        (fa, _), (fb, _) = self.matched_margin(x_in, key, held, nearest), self.matched_margin(x_out, key, held, nearest)
+        spent = 2
+        if not (fa >= 0.0 > fb):
+            return None, spent
+        a, b, side = x_in, x_out, 0
+        for k in range(200):
+            if abs(b - a) <= xtol:
+                break
+            x = b - fb * (b - a) / (fb - fa)
+            step = 0.45 * xtol
+            if k % 4 == 3 or not (min(a, b) < x < max(a, b)):
+                x = 0.5 * (a + b)
+            if abs(x - a) < step:
+                x = a + math.copysign(step, b - a)
+            elif abs(x - b) < step:
+                x = b - math.copysign(step, b - a)
+            fx, _ = self.matched_margin(x, key, held, nearest)
+            spent += 1
+            if fx >= 0.0:
+                a, fa = x, fx
+                if side == 1:
+                    fb *= 0.5
+                side = 1
+            else:
+                b, fb = x, fx
+                if side == -1:
+                    fa *= 0.5
+                side = -1
+
+        has_out = bool(np.all(np.isfinite(T_out)))
+
+        def on(y):
+            r = self.arrival_on(y, key)
+            if not r.reachable:
+                return False
+            return not has_out or float(np.max(np.abs(r.q - T_in))) < float(np.max(np.abs(r.q - T_out)))
+
+        spent += 2
+        if on(a) and not on(b):
+            return a, spent
+        return None, spent
+
     def _reach_root(self, key: tuple, x_in: float, x_out: float, xtol: float, x_deep: float | None = None
                     ) -> tuple[float | None, int]:
         """The reach edge of curve ``key`` between ``x_in`` (its IK branch exists) and ``x_out``
@@ -680,8 +730,14 @@ class TableMixin:
         raw = table.raws.get(piece.key)
         if getattr(self, "_matched", False):
             # velocity-matched: t_r also ends where the belt's velocity needs more than a joint's
-            # limit or the fastest motion leaves the limits on the way (no slack for those), so
-            # the generic bisection on "reachable" below finds every kind of edge
+            # limit or the fastest motion leaves the limits on the way: regula falsi on the margin
+            # of all three (checked on both sides of its zero), else the generic bisection on
+            # "reachable" below, which finds every kind of edge
+            if raw is not None and np.all(np.isfinite(raw[inside])) and np.all(np.isfinite(T_in)):
+                x, n = self._matched_root(piece.key, a, b, self._held(raw[inside].tolist(), T_in.tolist()), xtol, T_in, T_out)
+                spent += n
+                if x is not None:
+                    return x, spent
             raw = None
         if raw is not None and np.all(np.isfinite(raw[outside])) and np.all(np.isfinite(raw[inside])):
             q_in, q_out = raw[inside].tolist(), raw[outside].tolist()

@@ -101,13 +101,42 @@ class CurveLimits:
             if ok[i] and ok[i - 1] and np.max(np.abs(q[i] - q[i - 1])) > JUMP:
                 self.ok[i] = False  # a jump: not followed across
         self.slack = np.full(n, -np.inf)
-        for i in np.nonzero(self.ok)[0].tolist():
-            self.slack[i] = self._va_slack(q[i])
+        idx = np.nonzero(self.ok)[0]
+        if idx.size:
+            self.slack[idx] = self._va_slacks(q[idx])
         self._va_bad: list | None = None
         self._pos_bad: dict = {}
         self._allowed: dict = {}
 
     # ------------------------------------------------------------------ point evaluations
+    def _va_slacks(self, Q: np.ndarray) -> np.ndarray:
+        """:meth:`_va_slack` of every row of ``Q`` (the inverses and products in one batch)."""
+        robot = self.robot
+        model, data, fid = robot.model, robot.data, robot.tool_frame_id
+        frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        m, nq = Q.shape
+        if nq != 6:
+            return np.array([self._va_slack(q) for q in Q])
+        J = np.empty((m, 6, nq))
+        for i in range(m):
+            J[i] = pin.computeFrameJacobian(model, data, Q[i], fid, frame)
+        try:
+            inv = np.linalg.inv(J)
+        except np.linalg.LinAlgError:  # one exactly singular: row by row
+            return np.array([self._va_slack(q) for q in Q])
+        cond = np.abs(J).sum(axis=1).max(axis=1) * np.abs(inv).sum(axis=1).max(axis=1)
+        qd = inv @ belt_twist(self.conveyor)
+        acc = np.empty((m, 6))
+        zero = np.zeros(nq)
+        for i in range(m):
+            pin.forwardKinematics(model, data, Q[i], qd[i], zero)
+            pin.updateFramePlacements(model, data)
+            a = pin.getFrameClassicalAcceleration(model, data, fid, frame)
+            acc[i, :3], acc[i, 3:] = a.linear, a.angular
+        qdd = -np.einsum("mij,mj->mi", inv, acc)
+        out = np.minimum(np.min(1.0 - np.abs(qd) / self._v, axis=1), np.min(1.0 - np.abs(qdd) / self._a, axis=1))
+        return np.where((cond <= SINGULAR_COND) & np.isfinite(cond), out, -1.0)
+
     def _va_slack(self, q: np.ndarray) -> float:
         st = _state(self.robot, self.conveyor, q)
         if st is None:
@@ -236,6 +265,25 @@ class CurveLimits:
 
         bad = merge(self.va_bad() + self.pos_bad(shift))
         return hold_intervals(float(self.s[0]), float(s_max), bad, travel)
+
+    def allowed_at_nodes(self, nodes: list, targets: np.ndarray, travel: float, s_max: float) -> list:
+        """:meth:`allowed_for` at the nodes ``nodes`` with the joint targets ``targets`` (one row
+        each), the 2*pi multiples of all in one step (nodes with the same share one list)."""
+        idx = np.asarray(nodes, dtype=int)
+        d = np.asarray(targets, dtype=float) - self.q[idx]
+        with np.errstate(invalid="ignore"):
+            k = np.where(self._rev, np.round(d / TWO_PI), 0.0)
+        out = []
+        for i, row, fine in zip(idx.tolist(), k.tolist(), self.ok[idx].tolist()):
+            if not fine or any(v != v for v in row):
+                out.append([])
+                continue
+            key = (tuple(int(v) for v in row), float(travel), float(s_max))
+            hit = self._allowed.get(key)
+            if hit is None:
+                hit = self._allowed[key] = self.allowed(np.asarray(key[0], dtype=float) * TWO_PI, travel, s_max)
+            out.append(hit)
+        return out
 
     def allowed_for(self, x: float, target: Any, travel: float, s_max: float) -> list:
         """:meth:`allowed` for a catch at ``x`` [m] with the joint target ``target`` (its 2*pi

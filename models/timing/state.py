@@ -31,7 +31,8 @@ import math
 import numpy as np
 
 __all__ = ["state_time_bounds", "synchronised_state_duration", "state_profiles", "profile_range",
-           "state_durations", "state_duration_1"]
+           "state_durations", "state_duration_1",
+           "state_margin_1", "range_slack_1"]
 
 
 def _pmax_root(L, u0, uf, V, A):
@@ -244,9 +245,27 @@ def state_duration_1(q_from: list, q_to: list, v_from: list, v_to: list, v_max: 
         if moved == T:
             break
         T = moved
-    if lower is not None:
-        for j in range(n):
-            lo, hi = _range_1(T, ds[j], v_from[j], v_to[j], v_max[j], a_max[j])
-            if q_from[j] + lo < lower[j] - tol or q_from[j] + hi > upper[j] + tol:
-                return math.inf
+    if lower is not None and range_slack_1(T, q_from, ds, v_from, v_to, v_max, a_max, lower, upper) < -tol:
+        return math.inf
     return T
+
+
+def range_slack_1(T: float, q_from: list, ds: list, v_from: list, v_to: list, v_max: list, a_max: list,
+                  lower: list, upper: list) -> float:
+    """How far [rad] the profiles of duration ``T`` to the displacements ``ds`` stay inside
+    ``[lower, upper]`` (negative: how far the worst joint goes outside), continuous in the
+    target where Ruckig's profile choice does not switch."""
+    worst = math.inf
+    for j in range(len(q_from)):
+        lo, hi = _range_1(T, ds[j], v_from[j], v_to[j], v_max[j], a_max[j])
+        worst = min(worst, q_from[j] + lo - lower[j], upper[j] - q_from[j] - hi)
+    return worst
+
+
+def state_margin_1(q_from: list, q_to: list, v_from: list, v_to: list, v_max: list, a_max: list,
+                   lower: list, upper: list) -> tuple[float, float]:
+    """``(T, slack)``: :func:`state_duration_1` without the range check, and
+    :func:`range_slack_1` at that duration (the margin a located edge is the zero of)."""
+    T = state_duration_1(q_from, q_to, v_from, v_to, v_max, a_max)
+    ds = [q_to[j] - q_from[j] for j in range(len(q_from))]
+    return T, range_slack_1(T, q_from, ds, v_from, v_to, v_max, a_max, lower, upper)
