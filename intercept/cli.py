@@ -455,6 +455,9 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("--json", action="store_true", help="print the list as JSON")
     sc.add_argument("--dump", default=None, metavar="NAME", help="print preset NAME as a scenario file (a template)")
     sc.set_defaults(func=_cmd_scenarios)
+    from .cli_stream import add_parser as _add_stream  # intercept stream (its own module)
+
+    _add_stream(sub)
     return p
 
 
