@@ -22,7 +22,6 @@ Policies (``rule`` = how the catch point of the chosen object is picked):
 
 from __future__ import annotations
 
-import sys
 import time
 from collections import OrderedDict
 
@@ -36,6 +35,7 @@ from intercept.models.scenario import Scenario
 from intercept.search.sequence import best_sequence
 
 from .execute import check_pick
+from .progress import progress_bar
 from .result import StreamResult, summarise
 
 __all__ = ["simulate", "POLICIES", "MAX_HORIZON", "ModelCache"]
@@ -155,7 +155,7 @@ def simulate(scenario: Scenario, objects, policy: str = "cycle", horizon: int = 
     build0, built0 = cache.build_s, cache.built
     live: list = []
     p = 0
-    bar = _bar(len(objs), progress)
+    bar = progress_bar(len(objs), progress, "objects", minimum=200)
     rejected = 0
     try:
         while p < len(order) or live:
@@ -249,21 +249,3 @@ def _picked(obj, oid, point, done, t, scenario, model, start) -> tuple[dict, dic
            "approach_time": done["approach_time"], "carry_time": done["carry_time"]}
     cyc = {"id": oid, "start_scenario": model.scenario, "t0": t, "q": point.q, "s": point.s, **done}
     return rec, cyc
-
-
-class _NoBar:
-    def step(self, n: int = 1) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
-def _bar(total: int, progress):
-    enabled = (sys.stderr.isatty() and total >= 200) if progress is None else bool(progress)
-    if not enabled:
-        return _NoBar()
-    from intercept.verify import _Progress
-
-    return _Progress(total, True)
-

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import sys
 import time
 from pathlib import Path
 
@@ -89,7 +88,9 @@ def sweep(jobs, out=None, *, workers: int = 1, dask: str | None = None, resume: 
     Raises:
         InvalidInput: bad workers or dask address; MissingDependency without dask installed.
     """
-    from intercept.verify import _init_worker, _Progress, read_records
+    from intercept.verify import _init_worker, read_records
+
+    from .progress import progress_bar
 
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InvalidInput(f"workers = {workers!r} must be a positive integer")
@@ -99,7 +100,7 @@ def sweep(jobs, out=None, *, workers: int = 1, dask: str | None = None, resume: 
     wanted = {(k, _hash(j)) for k, j in items}
     todo = [(k, j) for k, j in items if (k, _hash(j)) not in done]
     kept = [r for r in done_records if (r["index"], r["hash"]) in wanted]
-    bar = _Progress(len(todo), sys.stderr.isatty() if progress is None else bool(progress))
+    bar = progress_bar(len(todo), progress, "jobs")
     records: list = []
     fh = None
     if out is not None:
