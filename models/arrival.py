@@ -29,7 +29,7 @@ from intercept.exceptions import InterceptError, InvalidInput
 
 from .analytic_ik import branch_name
 from .dip import AS_IS, DOWN, NEAREST, UP, dip_upper_bound
-from .hold import CATCH_RULES, target_state, target_velocities, target_velocity
+from .hold import CATCH_RULES, belt_twist, target_state, target_velocities, target_velocity
 from .timing.state import state_duration_1, state_durations, state_margin_1
 from .arrival_table import DIRECTIONS, ArrivalTable, Piece, TableMixin
 from .robot import Robot
@@ -144,6 +144,7 @@ class ArrivalModel(TableMixin):
         # within the velocity limits (else Ruckig, one call per target)
         v0_ok = v0 is None or bool(np.all(np.abs(np.asarray(v0, dtype=float)) <= self._v))
         self._state_closed_form = not getattr(timing, "jerk_limited", True) and v0_ok
+        self._twist = None  # the belt's twist [v; 0], made when first needed
         self._v0_l = [0.0] * self.q0.size if v0 is None else np.asarray(v0, dtype=float).tolist()
 
     # ------------------------------------------------------------------ candidates
@@ -313,7 +314,10 @@ class ArrivalModel(TableMixin):
 
     def _matched_velocity(self, q) -> list | None:
         """``J(q)^+ [v; 0]`` as a list, None where singular or beyond a velocity limit."""
-        qd = target_velocity(self.robot, self.conveyor, q)
+        twist = self._twist
+        if twist is None:
+            twist = self._twist = belt_twist(self.conveyor)
+        qd = target_velocity(self.robot, self.conveyor, q, twist)
         if qd is None:
             return None
         qd = qd.tolist()

@@ -64,11 +64,12 @@ def belt_twist(conveyor: Any) -> np.ndarray:
     return np.concatenate([conveyor.direction * conveyor.speed, np.zeros(3)])
 
 
-def target_velocity(robot: Any, conveyor: Any, q: Any) -> np.ndarray | None:
+def target_velocity(robot: Any, conveyor: Any, q: Any, twist: np.ndarray | None = None) -> np.ndarray | None:
     """The joint velocity [rad/s] at ``q`` that moves the tool with the belt: ``J(q)^+ [v; 0]``;
-    None at a singular configuration."""
-    q = np.asarray(q, dtype=float)
-    return _solve(_jacobian(robot, q), belt_twist(conveyor))
+    None at a singular configuration. ``twist``: :func:`belt_twist` if the caller has it."""
+    J = pin.computeFrameJacobian(robot.model, robot.data, np.asarray(q, dtype=float), robot.tool_frame_id,
+                                 pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    return _solve(J, belt_twist(conveyor) if twist is None else twist)
 
 
 def target_velocities(robot: Any, conveyor: Any, Q: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -245,8 +245,14 @@ def state_duration_1(q_from: list, q_to: list, v_from: list, v_to: list, v_max: 
         if moved == T:
             break
         T = moved
-    if lower is not None and range_slack_1(T, q_from, ds, v_from, v_to, v_max, a_max, lower, upper) < -tol:
-        return math.inf
+    if lower is not None:
+        for j in range(n):
+            reach = v_max[j] * T  # |p(t)| <= v_max t: joints this far inside their limits are clear
+            if q_from[j] - reach >= lower[j] and q_from[j] + reach <= upper[j]:
+                continue
+            lo, hi = _range_1(T, ds[j], v_from[j], v_to[j], v_max[j], a_max[j])
+            if q_from[j] + lo < lower[j] - tol or q_from[j] + hi > upper[j] + tol:
+                return math.inf
     return T
 
 
@@ -257,6 +263,9 @@ def range_slack_1(T: float, q_from: list, ds: list, v_from: list, v_to: list, v_
     target where Ruckig's profile choice does not switch."""
     worst = math.inf
     for j in range(len(q_from)):
+        reach = v_max[j] * T  # |p(t)| <= v_max t: no profile goes further
+        if q_from[j] - reach - lower[j] >= worst and upper[j] - q_from[j] - reach >= worst:
+            continue  # cannot be the worst joint
         lo, hi = _range_1(T, ds[j], v_from[j], v_to[j], v_max[j], a_max[j])
         worst = min(worst, q_from[j] + lo - lower[j], upper[j] - q_from[j] - hi)
     return worst
