@@ -1,0 +1,180 @@
+"""The model against the independent reference of ``tests/reference.py`` (issue 22).
+
+The reference shares no code with ``models/``: its own IK (Newton from many seeds), 2*pi
+representatives, turning rule, timing laws (the trapezoid in closed form, Ruckig called
+directly), velocity-matched target state (Pinocchio's Jacobian) and hold walk. Here t_r, the
+joint targets, the IK solution counts and the plans of seeded random scenarios of both shipped
+robots under both catch rules and both timing laws are checked against it; the first tests check
+the reference itself against first principles.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import ruckig
+
+from intercept import Scenario, plan
+from intercept.exceptions import InterceptError
+from intercept.models.random_scenarios import random_scenarios
+
+from reference import Reference, position_range, reference, trapezoid_times
+from reference_checks import assert_plan, assert_same_t_r, assert_targets
+
+
+# ---------------------------------------------------------------------------------- the reference itself
+def test_the_reference_grasp_pose_is_the_schemas():
+    ref = Reference.from_dict({"robot": "ur5", "q0": [0.0] * 6, "conveyor": {
+        "origin": [0.4, 0.1, 0.05], "direction": [0.0, 2.0, 0.0], "speed": 0.5, "window": [-0.2, 0.3],
+        "grasp_height": 0.02, "grasp_yaw": 0.3}, "object": {"s_detect": -0.5}})
+    M = ref.pose(0.1)
+    np.testing.assert_allclose(M.translation, [0.4, 0.2, 0.07], atol=1e-15)
+    np.testing.assert_allclose(M.rotation[:, 2], [0, 0, -1], atol=1e-15)  # the tool points down
+    np.testing.assert_allclose(M.rotation[:, 0], [-math.sin(0.3), math.cos(0.3), 0], atol=1e-15)  # belt x turned by yaw
+    assert abs(np.linalg.det(M.rotation) - 1) < 1e-12
+
+
+@pytest.mark.parametrize("robot", ["ur5", "irb120"])
+def test_the_reference_ik_finds_the_eight_solutions_of_a_generic_pose(robot):
+    ref = Reference.from_dict({"robot": robot, "q0": [0.0] * 6, "conveyor": {
+        "origin": [0.4, 0.0, 0.0], "direction": [0.0, 1.0, 0.0], "speed": 0.5, "window": [-0.2, 0.3]},
+        "object": {"s_detect": -0.5}})
+    rng = np.random.default_rng(11)
+    for _ in range(6):
+        # the arm bent in front of it, the wrist bent: every shoulder / elbow / wrist branch reaches
+        q = rng.uniform([-3, -2, 1, -3, 0.5, -3], [3, -1, 2, 3, 2, 3])
+        data = ref.robot.model.createData()
+        pin.framesForwardKinematics(ref.robot.model, data, q)
+        M = pin.SE3(data.oMf[ref.robot.fid])
+        sols = ref.ik.solve(M, n_random=24)
+        assert len(sols) == 8
+        assert min(np.max(np.abs((s - q + math.pi) % (2 * math.pi) - math.pi)) for s in sols) < 1e-9  # q is one
+        for s in sols:
+            assert ref.ik.pose_error(s, M) < 1e-12
+        labels = {ref.ik.label(s) for s in sols}
+        assert len(labels) == 8  # one solution per shoulder / elbow / wrist branch
+
+
+def test_the_reference_trapezoid_is_ruckigs_second_order_profile():
+    rng = np.random.default_rng(2)
+    otg = ruckig.Ruckig(1)
+    for _ in range(200):
+        d, v, a = rng.uniform(0, 4) * rng.choice([1, 1e-3]), rng.uniform(0.3, 4), rng.uniform(1, 20)
+        inp = ruckig.InputParameter(1)
+        inp.current_position, inp.target_position = [0.0], [d]
+        inp.max_velocity, inp.max_acceleration, inp.max_jerk = [v], [a], [math.inf]
+        traj = ruckig.Trajectory(1)
+        otg.calculate(inp, traj)
+        assert float(trapezoid_times([d], v, a)[0]) == pytest.approx(traj.duration, rel=1e-12, abs=1e-12)
+
+
+def test_the_reference_belt_state_moves_the_tool_with_the_belt():
+    sc = Scenario.preset("front-center")
+    ref = Reference.of(sc)
+    r = ref.robot
+    data = r.model.createData()
+    for s in (-0.3, 0.0, 0.25):
+        for t in ref.targets(s):
+            qd, qdd = ref.belt_state(t.q)
+            h = 1e-5
+            p = []
+            for k in (-1, 1):  # the tool along the second-order path q + k h qd + h^2 qdd / 2
+                pin.framesForwardKinematics(r.model, data, t.q + k * h * qd + 0.5 * h * h * qdd)
+                p.append(data.oMf[r.fid].copy())
+            np.testing.assert_allclose((p[1].translation - p[0].translation) / (2 * h), ref.speed * ref.d, atol=1e-7)
+            pin.framesForwardKinematics(r.model, data, t.q)
+            mid = data.oMf[r.fid].translation
+            accel = (p[1].translation - 2 * mid + p[0].translation) / h ** 2  # the tool does not accelerate
+            np.testing.assert_allclose(accel, 0.0, atol=2e-4)
+
+
+def test_the_reference_position_range_bounds_dense_samples():
+    rng = np.random.default_rng(4)
+    otg = ruckig.Ruckig(2)
+    for _ in range(30):
+        inp = ruckig.InputParameter(2)
+        inp.current_position, inp.current_velocity = [0.0, 0.0], rng.uniform(-1, 1, 2).tolist()
+        inp.target_position, inp.target_velocity = rng.uniform(-1, 1, 2).tolist(), rng.uniform(-0.8, 0.8, 2).tolist()
+        inp.max_velocity, inp.max_acceleration, inp.max_jerk = [1.0, 1.5], [3.0, 4.0], [30.0, 40.0]
+        traj = ruckig.Trajectory(2)
+        otg.calculate(inp, traj)
+        dense = np.array([traj.at_time(t)[0] for t in np.linspace(0, traj.duration, 20001)])
+        lows, highs = position_range(traj, 2, np.array([-1e9, -1e9]), np.array([1e9, 1e9]))
+        lo_all, hi_all = position_range(traj, 2)  # refined everywhere
+        bound = 4.0 * (traj.duration / 64) ** 2 / 8  # unrefined (limits far): samples miss by at most a dt^2 / 8
+        assert np.all(dense.min(axis=0) >= lows - bound) and np.all(dense.max(axis=0) <= highs + bound)
+        np.testing.assert_allclose(lo_all, dense.min(axis=0), atol=1e-7)
+        np.testing.assert_allclose(hi_all, dense.max(axis=0), atol=1e-7)
+
+
+# ---------------------------------------------------------------------------------- the model against it
+RULES = [("at-rest", "trapezoid"), ("at-rest", "ruckig"), ("velocity-matched", "trapezoid"),
+         ("velocity-matched", "ruckig")]
+
+
+def _scenarios(seed: int, count: int, catch: str, timing: str, hold: float = 0.0, late: bool = False) -> list:
+    """``count`` seeded random scenarios (ur5 for even k, irb120 for odd k; belts all around the
+    robot, start poses at their limits, every swivel and branch rule); under Ruckig at rest a
+    start velocity on every other one. ``late``: the object reaches the window 0.8 to 3 s after
+    the start (so most have a catch)."""
+    out = []
+    rng = np.random.default_rng(seed)
+    for k, d in enumerate(random_scenarios(seed, count, timing)):
+        d = dict(d, catch=catch, grasp_hold=hold)
+        if late:
+            c = d["conveyor"]
+            d["object"] = {"s_detect": c["window"][0] - c["speed"] * float(rng.uniform(0.8, 3.0)), "t_detect": 0.0}
+        if timing == "ruckig" and catch == "at-rest" and k % 2:
+            d["start_velocity"] = (rng.uniform(-0.4, 0.4, 6) * (math.pi if k % 4 == 1 else 2.0)).tolist()
+        try:
+            out.append(Scenario.from_dict(d))
+        except InterceptError:  # a start velocity that cannot stop inside the limits
+            continue
+    return out
+
+
+@pytest.mark.parametrize("catch, timing", RULES)
+def test_t_r_targets_and_ik_match_the_reference_on_random_scenarios(catch, timing):
+    """t_r at 41 points of the window (the library's vectorised call), the joint target at 11
+    (the representative and base direction), each base direction at 11, and the number of IK
+    solutions: equal to the reference's."""
+    finite = 0
+    for sc in _scenarios(500 + RULES.index((catch, timing)), 8, catch, timing):
+        ref = reference(sc)
+        c = sc.conveyor
+        xs = np.linspace(c.s_min, c.s_max, 41)
+        want = assert_same_t_r(sc, xs, ref)
+        finite += int(np.isfinite(want).sum())
+        assert_targets(sc, xs[::4], ref)
+        for x in xs[::4].tolist():
+            assert len(sc.ik.solve(x)[0]) == len(ref.solutions(x)), (sc.name, x)
+        if sc.robot.base_is_vertical and sc.swivel == "any":
+            for way in ("cw", "ccw"):
+                assert_same_t_r(sc, xs[::4], ref, swivel=way, what=f"{sc.name} {way}")
+    assert finite >= 60  # the scenarios reach the belt, not only empty windows
+
+
+@pytest.mark.parametrize("catch, timing", RULES)
+def test_plans_of_random_scenarios_are_the_references_earliest_catch(catch, timing):
+    found = 0
+    for sc in _scenarios(600 + RULES.index((catch, timing)), 8, catch, timing, late=True):
+        sol = plan(sc)
+        assert_plan(sc, sol, n=81)
+        found += sol.found
+    assert found >= 2
+
+
+@pytest.mark.parametrize("timing", ["trapezoid", "ruckig"])
+def test_velocity_matched_plans_with_a_hold_against_the_references_hold(timing):
+    """The hold (the tool on the moving object for 0.2 s within every limit, walked by the
+    reference with its own Newton steps) of each catch is clear, and no earlier reference point
+    has a timely target whose hold is clear."""
+    found = 0
+    for sc in _scenarios(700 + (timing == "ruckig"), 10, "velocity-matched", timing, hold=0.2, late=True):
+        sol = plan(sc)
+        assert_plan(sc, sol, n=61, compare=False)
+        found += sol.found
+    assert found >= 2
