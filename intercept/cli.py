@@ -18,9 +18,27 @@ __all__ = ["main"]
 DEFAULT_SCENARIO = "front-center"
 
 
+#: Longest word (a run without spaces: a name, a path, a value) an error line shows in full, and
+#: the longest error line: a 5,000-character scenario name is cut in the middle.
+MAX_WORD = 120
+MAX_LINE = 1000
+
+
+def _one_line(message: str) -> str:
+    """``message`` on one line, each word longer than :data:`MAX_WORD` cut in the middle (its
+    length said), the whole at most :data:`MAX_LINE` characters."""
+    words = []
+    for word in " ".join(str(message).splitlines()).split(" "):
+        if len(word) > MAX_WORD:
+            word = f"{word[:MAX_WORD // 2]}...({len(word)} characters)...{word[-MAX_WORD // 4:]}"
+        words.append(word)
+    line = " ".join(words)
+    return line if len(line) <= MAX_LINE else line[:MAX_LINE - 30] + f"... ({len(line)} characters)"
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line on stderr, exit 2
-        self.exit(2, f"intercept: error: {message}\n")
+        self.exit(2, f"intercept: error: {_one_line(message)}\n")
 
 
 def _load_scenario(spec: str):
@@ -31,7 +49,11 @@ def _load_scenario(spec: str):
         raise InvalidInput(f"empty scenario name {spec!r}: give a preset name (intercept scenarios) or a JSON file")
     if spec in preset_names():
         return Scenario.preset(spec)
-    if spec.endswith(".json") or Path(spec).exists():
+    try:
+        is_file = Path(spec).exists()
+    except OSError:  # e.g. a name longer than a file name may be: not a file
+        is_file = False
+    if spec.endswith(".json") or is_file:
         return Scenario.from_file(spec)
     return Scenario.preset(spec)  # raises UnknownName listing the presets
 
@@ -233,45 +255,53 @@ def _compare_runs(scenario, methods: str | None):
 
 
 def _compare_rows(scenario, tol, methods: str | None = None, progress: bool = False):
-    """Every (selected) method on one scenario, the default search first (the reference)."""
-    from .planner import plan
+    """Every (selected) method on one scenario, the default search first (the reference); a
+    progress line (tqdm, cleared when done) on stderr with ``progress``."""
+    from .verify import progress_bar
 
     runs = _compare_runs(scenario, methods)
+    scenario.arrival_model.table()  # the arrival table, shared by every method (not in their counts)
+    rows, reference = [], None
+    bar = progress_bar(len(runs), progress, "method", leave=False)
+    try:
+        for method, kw in runs:
+            label = method if not kw else f"casadi {kw['formulation']}/{kw['solver']}"
+            bar.set_description(label)  # drawn at once: an NLP row may take seconds
+            row, sol = _compare_row(scenario, tol, method, kw, label, reference)
+            reference = sol if reference is None else reference
+            rows.append(row)
+            bar.update()
+    finally:
+        bar.close()
+    return rows
+
+
+def _compare_row(scenario, tol, method: str, kw: dict, label: str, reference):
+    """One method's row of compare and its Solution (``reference`` None: it is the reference)."""
+    from .planner import plan
     from .verify import disagreement
 
-    rows = []
-    scenario.arrival_model.table()  # the arrival table, shared by every method (not in their counts)
-    reference = None
-    for k, (method, kw) in enumerate(runs):
-        if progress:
-            name = method if not kw else f"casadi {kw['formulation']}/{kw['solver']}"
-            sys.stderr.write(f"\r[{k + 1}/{len(runs)}] {name:30s}")
-            sys.stderr.flush()
-        sol = plan(scenario.replace(), method=method, tol=tol, **kw)
-        reference = sol if reference is None else reference
-        label = method if not kw else f"casadi {kw['formulation']}/{kw['solver']}"
-        if method == "auto":
-            label = f"auto ({sol.details.get('answered_by')})"
-        rows.append({
-            "method": label,
-            "status": sol.status.value,
-            "catch_time": sol.catch_time,
-            "s": sol.s,
-            "evaluations": sol.evaluations,
-            "nlp_iterations": sol.iterations if method == "casadi" or sol.details.get("answered_by") == "casadi" else None,
-            "solve_time_s": sol.solve_time_s,
-            "detail": sol.details.get("nlp_status") or sol.details.get("search_status") or "",
-            "vs_default": "" if sol is reference else disagreement(reference, sol, name=label),
-        })
-    return rows
+    sol = plan(scenario.replace(), method=method, tol=tol, **kw)
+    if method == "auto":
+        label = f"auto ({sol.details.get('answered_by')})"
+    row = {
+        "method": label,
+        "status": sol.status.value,
+        "catch_time": sol.catch_time,
+        "s": sol.s,
+        "evaluations": sol.evaluations,
+        "nlp_iterations": sol.iterations if method == "casadi" or sol.details.get("answered_by") == "casadi" else None,
+        "solve_time_s": sol.solve_time_s,
+        "detail": sol.details.get("nlp_status") or sol.details.get("search_status") or "",
+        "vs_default": "" if reference is None else disagreement(reference, sol, name=label),
+    }
+    return row, sol
 
 
 def _cmd_compare(args) -> int:
     scenario = _apply_overrides(_load_scenario(args.scenario), args)
     progress = sys.stderr.isatty() and not args.quiet
     rows = _compare_rows(scenario, args.tol, args.methods, progress)
-    if progress:
-        sys.stderr.write("\r" + " " * 50 + "\r")
     if args.json:
         print(json.dumps(_with_meta({"rows": rows}, scenario), indent=2))
         return 0
@@ -364,8 +394,10 @@ def _cmd_verify(args) -> int:
             raise InvalidInput("--parquet needs pyarrow (pip install pyarrow); the JSON Lines file (-o) has every record") from None
     if (args.report or args.parquet) and not args.output:
         raise InvalidInput("--report and --parquet read the records back: give -o OUT.jsonl too")
+    if (args.resume or args.overwrite) and not args.output:
+        raise InvalidInput(f"{'--resume' if args.resume else '--overwrite'} is about the records file: give -o OUT.jsonl too")
     summary = verify(items, args.output, workers=args.workers, dask=args.dask, resume=args.resume,
-                     progress=progress, dense_points=args.dense)
+                     progress=progress, dense_points=args.dense, overwrite=args.overwrite)
     print(summary.text())
     if args.output:
         print(f"records: {args.output}")
@@ -416,9 +448,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_solve)
     pl = sub.add_parser("plot", help="draw t_r, t_o, the admissible region and the search (paper Fig. 3/5)")
     pl.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"preset name or JSON file (default {DEFAULT_SCENARIO})")
-    pl.add_argument("--method", default="improved", choices=("newton", "improved", "bisection"),
-                    help="the search whose evaluations are drawn: improved (Alg. 4.2, default: the paper's "
-                         "picture), bisection (Alg. 4.1) or newton (the planner's default)")
+    pl.add_argument("--method", default="newton", choices=("newton", "improved", "bisection"),
+                    help="the search whose evaluations are drawn: newton (default, as solve's), improved "
+                         "(Alg. 4.2, the paper's picture) or bisection (Alg. 4.1)")
     _add_overrides(pl)
     pl.add_argument("--tol", type=float, default=1e-4, help="tolerance on |t_o - t_r| in s (default 1e-4)")
     pl.add_argument("-o", "--output", required=True, metavar="FILE.png", help="image file to write (png, svg, pdf)")
@@ -430,8 +462,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_overrides(c)
     c.add_argument("--tol", type=float, default=1e-4, help="tolerance on |t_o - t_r| in s (default 1e-4)")
     c.add_argument("--json", action="store_true", help="print the table as JSON")
-    c.add_argument("--methods", default=None, metavar="LIST",
-                   help="comma-separated methods to run, e.g. newton,improved,endpoint/fatrop (default: all)")
+    c.add_argument("--methods", "--method", dest="methods", default=None, metavar="LIST",
+                   help="comma-separated methods to run, e.g. newton,improved,endpoint/fatrop (default: all; the "
+                        "default search, newton, always runs first as the reference)")
     c.add_argument("--quiet", action="store_true", help="no progress line on stderr")
     c.set_defaults(func=_cmd_compare)
     v = sub.add_parser("verify", help="check the planner against a dense scan and the NLP on many scenarios")
@@ -443,7 +476,9 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--seed", type=int, default=0, help="seed of the variants (default 0)")
     v.add_argument("--input", default=None, metavar="DIR|FILE.jsonl", help="scenarios from a folder of JSON files or a JSON Lines file instead")
     v.add_argument("-o", "--output", default=None, metavar="OUT.jsonl", help="JSON Lines file the records stream to")
-    v.add_argument("--resume", action="store_true", help="skip the scenarios already recorded in --output")
+    v.add_argument("--resume", action="store_true",
+                   help="skip the scenarios already recorded in --output (which must hold this batch's records only)")
+    v.add_argument("--overwrite", action="store_true", help="replace an existing --output file (else it is refused)")
     v.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
     v.add_argument("--dask", default=None, metavar="ADDRESS|local", help="run on a Dask cluster (needs the dask extra)")
     v.add_argument("--dense", type=int, default=2001, help="points of the reference scan (default 2001)")
@@ -502,11 +537,37 @@ def main(argv: list[str] | None = None) -> int:
         print("intercept: error: no command given; use one of: solve, compare, plot, verify, scenarios "
               "(intercept --help)", file=sys.stderr)
         return 2
+    previous = _take_ctrl_c()
+    try:
+        return _run(args)
+    finally:
+        if previous is not None:
+            import signal
+
+            signal.signal(signal.SIGINT, previous)
+
+
+def _take_ctrl_c():
+    """Make Ctrl-C (SIGINT) stop the command (exit 130) from its first instruction: a process
+    started with SIGINT ignored (a ``&`` job of a non-interactive shell) would otherwise ignore it
+    until an NLP solve's guard put a handler in place, and finish its answer. Returns the handler
+    to restore (None: nothing changed)."""
+    import signal
+
+    try:
+        if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+            return signal.signal(signal.SIGINT, signal.default_int_handler)
+    except ValueError:  # not the main thread: only the main thread takes signals
+        pass
+    return None
+
+
+def _run(args) -> int:
+    """One parsed command, its errors as exit codes (see the module's docstring)."""
     try:
         return args.func(args)
     except InterceptError as exc:
-        message = " ".join(str(exc).splitlines())  # exactly one line on stderr
-        print(f"intercept: error: {message}", file=sys.stderr)
+        print(f"intercept: error: {_one_line(str(exc))}", file=sys.stderr)  # exactly one line on stderr
         return 2
     except KeyboardInterrupt:
         print("intercept: interrupted", file=sys.stderr)
@@ -519,7 +580,7 @@ def main(argv: list[str] | None = None) -> int:
         return 141
     except OSError as exc:  # a file that cannot be written or read (full disk, name too long)
         where = f" {exc.filename!r}" if getattr(exc, "filename", None) else ""
-        print(f"intercept: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        print(f"intercept: error: {_one_line(f'{exc.strerror or exc}{where}')}", file=sys.stderr)
         return 2
 
 

@@ -67,7 +67,7 @@ import numpy as np  # noqa: E402
 
 from .exceptions import InterceptError, InvalidInput  # noqa: E402
 
-__all__ += ["VERDICTS", "VARY_KEYS", "parse_vary", "variants", "verify_scenario", "judge_record", "verify",
+__all__ += ["VERDICTS", "VARY_KEYS", "parse_vary", "variants", "verify_scenario", "judge_record", "verify", "progress_bar",
             "read_records", "VerifySummary", "DENSE_POINTS", "write_parquet", "save_report"]
 
 #: Verdicts of a record, worst first.
@@ -395,55 +395,69 @@ def _summarise(records: list[dict], skipped: int, wall: float) -> VerifySummary:
     return VerifySummary(len(records), counts, regret, evaluations, times, skipped, wall, worst[:5])
 
 
-class _Progress:
-    """A one-line progress bar with rate and ETA on stderr (only on a terminal)."""
+def progress_bar(total: int, enabled: bool, unit: str, *, leave: bool = True):
+    """A tqdm progress line on stderr (rate and ETA), or a disabled one that draws nothing."""
+    from tqdm.auto import tqdm
 
-    def __init__(self, total: int, enabled: bool):
-        self.total, self.done, self.t0 = total, 0, time.perf_counter()
-        self.enabled = enabled and total > 0
-        self.last = 0.0
+    return tqdm(total=total, disable=not (enabled and total > 0), file=sys.stderr, unit=unit, leave=leave,
+                dynamic_ncols=True, mininterval=0.1)
 
-    def step(self, n: int = 1) -> None:
-        self.done += n
-        now = time.perf_counter()
-        if not self.enabled or (now - self.last < 0.1 and self.done < self.total):
-            return
-        self.last = now
-        rate = self.done / max(now - self.t0, 1e-9)
-        eta = (self.total - self.done) / rate if rate > 0 else float("inf")
-        width = 30
-        fill = int(width * self.done / self.total)
-        sys.stderr.write(f"\r[{'#' * fill}{'.' * (width - fill)}] {self.done}/{self.total} "
-                         f"{100 * self.done / self.total:3.0f}% {rate:6.1f}/s ETA {eta:5.0f} s")
-        sys.stderr.flush()
 
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
+def _check_output(out: str | Path, wanted: set, resume: bool, overwrite: bool) -> None:
+    """Refuse to mix two batches in one records file: an existing file is written to only with
+    ``resume`` (and only if every record in it belongs to this batch: an (index, hash) pair of
+    it) or ``overwrite`` (emptied first)."""
+    path = Path(out)
+    if resume and overwrite:
+        raise InvalidInput("resume and overwrite exclude each other: resume keeps the records of the file, overwrite drops them")
+    try:
+        size = path.stat().st_size if path.exists() else 0
+    except OSError as exc:
+        raise InvalidInput(f"cannot read the records file {str(path)!r}: {exc.strerror or exc}") from None
+    if path.is_dir():
+        raise InvalidInput(f"the records file {str(path)!r} is a directory")
+    if size == 0:
+        return
+    if overwrite:
+        path.write_bytes(b"")
+        return
+    if not resume:
+        n = len(read_records(path))
+        raise InvalidInput(f"the records file {str(path)!r} exists ({n} records): resume its batch (--resume), "
+                           "replace it (--overwrite) or give another file")
+    for rec in read_records(path):
+        if (rec["index"], rec["hash"]) not in wanted:
+            raise InvalidInput(
+                f"the records file {str(path)!r} holds a record of another batch (index {rec['index']}, "
+                f"{str(rec.get('name'))[:60]!r}: not this batch's scenario {rec['index']}): resume only the batch that "
+                "wrote it, replace it (--overwrite) or give another file")
 
 
 def verify(scenarios: Iterable, out: str | Path | None = None, *, workers: int = 1, dask: str | None = None,
            resume: bool = False, progress: bool | None = None, dense_points: int = DENSE_POINTS,
-           solver: str | None = None, chunk: int = 4) -> VerifySummary:
+           solver: str | None = None, chunk: int = 4, overwrite: bool = False) -> VerifySummary:
     """Verify the planner on many scenarios (see :func:`verify_scenario` for one record).
 
     Args:
         scenarios: ``(index, scenario dict)`` pairs (as :func:`variants` gives) or scenario dicts
             (indexed in order).
-        out: a JSON Lines file the records are appended to as they finish (None: kept in memory).
+        out: a JSON Lines file the records are written to as they finish (None: kept in memory).
+            An existing file is refused unless ``resume`` or ``overwrite``.
         workers: local worker processes (1: this process).
         dask: a ``dask.distributed`` scheduler address, or ``"local"`` for a LocalCluster of
             ``workers`` processes (needs the ``dask`` extra); the records are the same.
         resume: skip the scenarios whose (index, hash) is already in ``out`` (a record cut short
-            by a killed run is dropped and recomputed).
-        progress: a progress bar on stderr (default: when stderr is a terminal).
+            by a killed run is dropped and recomputed); refused if ``out`` holds a record that is
+            not one of this batch's scenarios (another batch's).
+        overwrite: empty an existing ``out`` first.
+        progress: a progress bar on stderr (tqdm; default: when stderr is a terminal).
 
     Returns:
         A :class:`VerifySummary` over every record of this batch (earlier ones included on resume).
 
     Raises:
-        InvalidInput: bad workers or dask address; MissingDependency without dask installed.
+        InvalidInput: bad workers or dask address; an existing ``out`` without ``resume`` or
+            ``overwrite``, or with another batch's records; MissingDependency without dask installed.
         KeyboardInterrupt: Ctrl-C; the records finished so far are in ``out``.
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -456,14 +470,16 @@ def verify(scenarios: Iterable, out: str | Path | None = None, *, workers: int =
             idx, d = it
             items.append((int(idx), d))
     done_records: list[dict] = []
+    wanted = {(k, _hash(d)) for k, d in items}
+    if out is not None:
+        _check_output(out, wanted, bool(resume), bool(overwrite))
     if out is not None and resume:
         done_records = read_records(out, repair=True)
     done = {(r["index"], r["hash"]) for r in done_records}
     todo = [(k, d) for k, d in items if (k, _hash(d)) not in done]
-    wanted = {(k, _hash(d)) for k, d in items}
     kept = [r for r in done_records if (r["index"], r["hash"]) in wanted]
     skipped = len(items) - len(todo)
-    bar = _Progress(len(todo), sys.stderr.isatty() if progress is None else bool(progress))
+    bar = progress_bar(len(todo), sys.stderr.isatty() if progress is None else bool(progress), "scenario")
     records: list[dict] = []
     t0 = time.perf_counter()
     fh = None
@@ -478,7 +494,7 @@ def verify(scenarios: Iterable, out: str | Path | None = None, *, workers: int =
                 fh.write(json.dumps(rec, separators=(",", ":")) + "\n")
         if fh is not None:
             fh.flush()
-        bar.step(len(batch))
+        bar.update(len(batch))
 
     chunks = [todo[i:i + chunk] for i in range(0, len(todo), chunk)]
     try:

@@ -81,7 +81,7 @@ def test_other_formats_follow_the_extension(tmp_path):
 
 
 def test_two_swivel_curves_and_the_envelope_when_both_directions_reach():
-    _, ax, sol = plot_scenario(preset("rear-center"), ax=_axes())
+    _, ax, sol = plot_scenario(preset("rear-center"), "improved", ax=_axes())  # the default is newton, as plan()'s
     labels = ax.get_legend_handles_labels()[1]
     assert any(lab.startswith("t_r (cw)") for lab in labels)
     assert any(lab.startswith("t_r (ccw)") for lab in labels)
@@ -110,7 +110,7 @@ def test_no_solution_is_said_in_title_and_box():
 
 @pytest.mark.parametrize("name", ["front-begin", "front-center", "rear-center", "too-fast"])
 def test_every_evaluation_is_marked_and_numbered(name):
-    _, ax, sol = plot_scenario(fresh(name), ax=_axes())
+    _, ax, sol = plot_scenario(fresh(name), "improved", ax=_axes())  # the default is newton, as plan()'s
     iterates = sol.details["iterates"]
     d = sol.details
     n_bracket = d["iterate_phases"].count("bracket")

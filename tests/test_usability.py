@@ -156,3 +156,183 @@ def test_a_window_narrower_than_a_micrometre_is_a_typed_error(window):
     d["conveyor"]["window"] = [0.1, 0.1 + 2e-6]
     sol = plan(Scenario.from_dict(d))  # two micrometres: planned (no catch there: the object is late)
     assert sol.status.value in ("intercept", "no_solution")
+
+
+# ------------------------------------------------------------------ item 10: packaging
+def test_every_source_folder_is_a_listed_package():
+    """setuptools warns (and would leave out) a folder it can import that `packages` does not list:
+    the data folders (robots/, scenarios/, schema/) are packages too."""
+    tomllib = pytest.importorskip("tomllib")
+    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    listed = set(cfg["packages"])
+    for name, folder in cfg["package-dir"].items():
+        for d in [ROOT / folder, *(ROOT / folder).rglob("*")]:
+            if d.is_dir() and d.name != "__pycache__" and any(d.iterdir()):
+                dotted = ".".join([name, *d.relative_to(ROOT / folder).parts])
+                assert dotted in listed, f"{dotted} ({d}) is not in pyproject.toml packages"
+    data = cfg["package-data"]
+    assert "*.urdf" in data["intercept.models.robots"] and "*.json" in data["intercept.schema"]
+
+
+# ------------------------------------------------------------------ item 5: verify's records file
+def _verify(capfd, *args):
+    from intercept.cli import main
+
+    rc = main(["verify", "--vary", "speed=0.5:1.0", "--count", "2", "--dense", "50", "--quiet", *args])
+    out, err = capfd.readouterr()
+    return rc, out, err
+
+
+def test_verify_refuses_to_mix_two_batches_in_one_file(tmp_path, capfd):
+    from intercept.verify import read_records
+
+    old = tmp_path / "OLD.jsonl"
+    assert _verify(capfd, "--seed", "1", "-o", str(old))[0] == 0
+    first = read_records(old)
+    assert len(first) == 2
+    rc, out, err = _verify(capfd, "--seed", "2", "-o", str(old))  # another batch, no --resume: was appended
+    assert rc == 2 and out == "" and err.count("\n") == 1 and "exists (2 records)" in err and "--overwrite" in err
+    rc, out, err = _verify(capfd, "--seed", "2", "-o", str(old), "--resume")  # another batch's records: refused
+    assert rc == 2 and "holds a record of another batch (index 0" in err
+    assert read_records(old) == first and len(old.read_text().splitlines()) == 2  # untouched
+    rc, out, err = _verify(capfd, "--seed", "1", "-o", str(old), "--resume")  # the same batch: nothing to do
+    assert rc == 0 and "(2 already done)" in out and len(old.read_text().splitlines()) == 2
+    rc, out, err = _verify(capfd, "--seed", "2", "-o", str(old), "--overwrite")
+    assert rc == 0 and len(old.read_text().splitlines()) == 2
+    assert {r["hash"] for r in read_records(old)}.isdisjoint({r["hash"] for r in first})  # only the new batch
+    rc, out, err = _verify(capfd, "--seed", "2", "-o", str(old), "--overwrite", "--resume")
+    assert rc == 2 and "exclude each other" in err
+    rc, out, err = _verify(capfd, "--seed", "2", "--resume")
+    assert rc == 2 and "give -o OUT.jsonl too" in err
+
+
+def test_verify_api_refuses_an_existing_file_too(tmp_path):
+    from intercept.verify import variants, verify
+
+    base = Scenario.preset("front-center").to_dict()
+    a = list(variants(base, {"speed": (0.5, 1.0)}, 2, 1))
+    out = tmp_path / "o.jsonl"
+    verify(a, out, dense_points=50)
+    with pytest.raises(InvalidInput, match="exists"):
+        verify(a, out, dense_points=50)
+    b = list(variants(base, {"speed": (0.5, 1.0)}, 3, 1))  # the same batch, grown: resumable
+    assert verify(b, out, dense_points=50, resume=True).skipped == 2
+
+
+# ------------------------------------------------------------------ item 10: the progress line is tqdm's
+def test_progress_lines_are_tqdm(capsys):
+    from intercept.cli import _compare_rows
+    from intercept.verify import variants, verify
+
+    base = Scenario.preset("front-center").to_dict()
+    verify(list(variants(base, {}, 2, 0)), None, progress=True, dense_points=50)
+    err = capsys.readouterr().err
+    assert "2/2" in err and "scenario/s" in err  # tqdm's counter and rate
+    rows = _compare_rows(Scenario.preset("front-center"), 1e-4, "newton,improved", progress=True)
+    err = capsys.readouterr().err
+    assert [r["method"] for r in rows] == ["newton", "improved"] and "improved" in err and "method/s" in err
+    verify(list(variants(base, {}, 1, 0)), None, progress=False, dense_points=50)
+    assert capsys.readouterr().err == ""
+
+
+# ------------------------------------------------------------------ item 6: small API and CLI gaps
+def test_conveyed_object_and_shipped_urdfs_from_the_top_level():
+    from intercept import ConveyedObject, Robot
+    from intercept.models import ConveyedObject as Same
+
+    assert ConveyedObject is Same
+    sc = Scenario.preset("front-center")
+    nxt = sc.replace(obj=ConveyedObject(s_detect=-0.7, t_detect=0.0))
+    assert plan(nxt).found
+    r = Robot.from_urdf("package://intercept/robots/irb120.urdf", "tool0", a_max=10)
+    assert r.nq == 6 and r.urdf_path == (ROOT / "models" / "robots" / "irb120.urdf").resolve()
+    with pytest.raises(InvalidInput, match="no shipped URDF 'package://intercept/robots/kuka.urdf'; shipped: .*irb120.urdf"):
+        Robot.from_urdf("package://intercept/robots/kuka.urdf", "tool0", a_max=10)
+
+
+def test_compare_method_is_honoured(capfd):
+    from intercept.cli import main
+
+    assert main(["compare", "--method", "improved", "--json"]) == 0
+    rows = json.loads(capfd.readouterr().out)["rows"]
+    assert [r["method"] for r in rows] == ["newton", "improved"]  # the reference, then the one asked for
+    assert main(["compare", "--method", "golden"]) == 2
+    assert "unknown method 'golden'" in capfd.readouterr().err
+
+
+def test_error_lines_cut_long_names(capfd):
+    from intercept.cli import main
+
+    name = "x" * 5000
+    assert main(["solve", "--scenario", name]) == 2
+    out, err = capfd.readouterr()
+    assert out == "" and err.count("\n") == 1 and len(err) < 400
+    assert "unknown preset" in err and "(5003 characters)" in err and "known: front-begin" in err  # the name cut, not the rest
+    with pytest.raises(SystemExit) as info:  # argparse's own error lines too
+        main(["solve", "--timing", "y" * 5000])
+    assert info.value.code == 2
+    err = capfd.readouterr().err
+    assert err.count("\n") == 1 and len(err) < 400 and "characters)" in err
+
+
+def test_plot_defaults_to_solves_method():
+    from intercept.cli import build_parser
+
+    args = build_parser().parse_args(["plot", "-o", "x.png"])
+    assert args.method == "newton"
+    from intercept.plotting import plot_scenario, save_scenario_plot
+    import inspect
+
+    for f in (plot_scenario, save_scenario_plot):
+        assert inspect.signature(f).parameters["method"].default == "newton"
+
+
+# ------------------------------------------------------------------ item 7: Ctrl-C in the early phase
+_EARLY_CTRL_C = """
+import os, signal, sys, time
+signal.signal(signal.SIGINT, signal.SIG_IGN)  # as a `&` job of a non-interactive shell starts
+import intercept.planner as planner
+from intercept.cli import main
+
+def interrupted_plan(*args, **kwargs):  # a Ctrl-C before any NLP solve's guard, then a long step
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(30)
+    print("NOT STOPPED")
+
+planner.plan = interrupted_plan
+rc = main(["solve", "--method", "casadi", "--formulation", "trajectory", "--solver", "sqp-osqp"])
+print("SIGINT restored:", signal.getsignal(signal.SIGINT) is signal.SIG_IGN, file=sys.stderr)
+sys.exit(rc)
+"""
+
+
+@pytest.mark.skipif(not hasattr(__import__("signal"), "SIGKILL"), reason="POSIX signals")
+def test_ctrl_c_before_the_solver_stops_the_run():
+    import subprocess
+    import sys
+    import time
+
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-c", _EARLY_CTRL_C], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 130 and r.stdout == "", (r.returncode, r.stdout, r.stderr[-500:])
+    assert r.stderr.splitlines() == ["intercept: interrupted", "SIGINT restored: True"]
+    assert time.perf_counter() - t0 < 20  # stopped in the sleep, not after it
+
+
+@pytest.mark.skipif(not hasattr(__import__("signal"), "SIGKILL"), reason="POSIX signals")
+def test_ctrl_c_into_an_sqp_osqp_run_started_with_sigint_ignored():
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    exe = Path(sys.executable).with_name("intercept")
+    cmd = ([str(exe)] if exe.exists() else [sys.executable, "-m", "intercept"]) + [
+        "solve", "--scenario", "rear-center", "--method", "casadi", "--formulation", "trajectory", "--solver", "sqp-osqp"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    time.sleep(1.5)
+    assert p.poll() is None, "the run ended before the Ctrl-C: nothing tested"
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130 and out == "" and err.strip().splitlines()[-1] == "intercept: interrupted", err[-500:]

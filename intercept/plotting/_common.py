@@ -39,10 +39,11 @@ def _agg_figure(**kwargs):
     return fig
 
 
-def _save(fig, path: Path) -> None:
-    """Write ``fig`` to ``path`` (checked by :func:`_output_path`), in the format of its extension."""
+def _save(fig, path: Path, metadata: dict | None = None) -> None:
+    """Write ``fig`` to ``path`` (checked by :func:`_output_path`), in the format of its extension
+    (``metadata``: matplotlib's, text stored in the file)."""
     try:
-        fig.savefig(path, bbox_inches="tight", format=path.suffix[1:].lower())
+        fig.savefig(path, bbox_inches="tight", format=path.suffix[1:].lower(), metadata=metadata)
     except OSError as exc:
         raise InvalidInput(f"cannot write the plot to {str(path)!r}: {exc.strerror or exc}") from None
 

@@ -121,7 +121,7 @@ _PROBE_STYLES = {  # (phase, reachable): marker style and legend label
 }
 
 
-def plot_scenario(scenario: Scenario, method: str = "improved", *, ax=None, tol: float = 1e-4,
+def plot_scenario(scenario: Scenario, method: str = "newton", *, ax=None, tol: float = 1e-4,
                   samples: int = 400, legend: bool = True):
     """Plan the catch and draw it on the arrival time curves (the paper's Figs. 3, 5 and 6).
 
@@ -129,7 +129,7 @@ def plot_scenario(scenario: Scenario, method: str = "improved", *, ax=None, tol:
     verticals; the part of the tracking window outside it greyed), the bracket handed to the
     search (the paper's initial candidate region ``[x_i1, x_f1]``, shaded), and every
     evaluation of ``t_r`` made by :func:`intercept.plan`, numbered in evaluation order: grey
-    squares for the bracket phase, red dots for the search phase (Alg. 4.1 or 4.2); grey ticks
+    squares for the bracket phase, red dots for the search phase (Newton, Alg. 4.1 or 4.2); grey ticks
     for the arrival table's nodes that bracket the search. Numbers of
     points too close to tell apart are merged (``"9-12"``). Unreachable probes (``t_r = inf``)
     sit on the top edge as triangles. Without a solution the title says so and a text box
@@ -138,7 +138,8 @@ def plot_scenario(scenario: Scenario, method: str = "improved", *, ax=None, tol:
 
     Args:
         scenario: the scenario.
-        method: "improved" (Algorithm 4.2) or "bisection" (Algorithm 4.1).
+        method: "newton" (the planner's default, as :func:`intercept.plan`), "improved"
+            (Algorithm 4.2, the paper's picture) or "bisection" (Algorithm 4.1).
         ax: matplotlib axes to draw on; None creates a figure with pyplot.
         tol: tolerance on |t_o - t_r| at the catch in [s], passed to :func:`intercept.plan`.
         samples: number of belt points at which the curves are sampled (these evaluations are
@@ -248,7 +249,8 @@ def _legend(ax) -> None:
               bbox_to_anchor=(1.01, 1.0), fontsize=8.5, framealpha=0.95, borderaxespad=0.0)
 
 
-def save_scenario_plot(scenario: Scenario, path, method: str = "improved", tol: float = 1e-4) -> Solution:
+def save_scenario_plot(scenario: Scenario, path, method: str = "newton", tol: float = 1e-4, *,
+                       metadata: dict | None = None) -> Solution:
     """Plan the catch and write :func:`plot_scenario`'s picture to ``path``.
 
     Uses a stand-alone Agg figure (no pyplot, the user's matplotlib backend is left alone); the
@@ -259,8 +261,11 @@ def save_scenario_plot(scenario: Scenario, path, method: str = "improved", tol: 
         scenario: the scenario.
         path: output file; its folder must exist, its extension must be a format matplotlib
             writes.
-        method: "improved" (Algorithm 4.2) or "bisection" (Algorithm 4.1).
+        method: "newton" (default), "improved" (Algorithm 4.2) or "bisection" (Algorithm 4.1).
         tol: tolerance on |t_o - t_r| at the catch in [s].
+        metadata: text written into the file (matplotlib's ``savefig(metadata=...)``, e.g.
+            ``{"Description": ...}`` in a PNG); ``tools/make_figures.py`` stores a figure's
+            facts there.
 
     Returns:
         The :class:`Solution` drawn (``plan(scenario, method, tol)``).
@@ -273,5 +278,5 @@ def save_scenario_plot(scenario: Scenario, path, method: str = "improved", tol: 
     path = _output_path(path)
     fig = _agg_figure(figsize=(9, 5.5), dpi=110)
     _, _, solution = plot_scenario(scenario, method, ax=fig.add_subplot(), tol=tol)
-    _save(fig, path)
+    _save(fig, path, metadata)
     return solution

@@ -36,31 +36,32 @@ def plot_joint_trajectory(trajectory, robot, *, axes=None):
                     ax.axhline(lim, color=line.get_color(), ls="--", lw=0.8, alpha=0.6)
         if trajectory.arrival < trajectory.catch:
             ax.axvspan(trajectory.arrival, trajectory.catch, color="0.5", alpha=0.15, lw=0)
-        phase = np.asarray(trajectory.phase)
-        for name, colour in (("start-wait", "0.5"), ("hold", "tab:green")):
-            sel = phase == name
-            if sel.any():
-                ax.axvspan(float(t[sel][0]), float(t[sel][-1]), color=colour, alpha=0.15, lw=0)
+        events = getattr(trajectory, "events", {})
+        for start, end, colour in ((t[0], events.get("approach_start"), "0.5"),  # the exact instants
+                                   (trajectory.catch, events.get("hold_end"), "tab:green")):
+            if end is not None and end > start:
+                ax.axvspan(float(start), float(end), color=colour, alpha=0.15, lw=0)
         ax.set_ylabel(f"{label} [{unit}]")
         ax.grid(True, lw=0.3, alpha=0.5)
     axes[0].legend(fontsize=8, ncol=min(len(names), 6), loc="upper center", bbox_to_anchor=(0.5, 1.25), frameon=False)
     axes[-1].set_xlabel("t [s]  (grey: waiting at the target or the start; green: following the belt; dashed: joint limits)")
     rule = ""
-    if "hold" in set(trajectory.phase):
-        hold_t = trajectory.t[np.asarray(trajectory.phase) == "hold"]
-        rule = f", moving with the belt, hold {hold_t[-1] - trajectory.catch:.3g} s"
+    if "hold_end" in getattr(trajectory, "events", {}):
+        rule = f", moving with the belt, hold {trajectory.events['hold_end'] - trajectory.catch:.3g} s"
     axes[0].set_title(f"{robot.name}: {trajectory.timing} approach{rule}, arrival {trajectory.arrival:.4f} s, "
                       f"catch {trajectory.catch:.4f} s, dt {1e3 * trajectory.dt:g} ms", fontsize=10, pad=28)
     return axes
 
 
-def save_joint_plot(scenario: Scenario, path, dt: float = 0.004) -> Solution:
-    """Plan the catch and write the joint trajectory's picture (:func:`plot_joint_trajectory`)."""
+def save_joint_plot(scenario: Scenario, path, dt: float = 0.004, *, metadata: dict | None = None) -> Solution:
+    """Plan the catch and write the joint trajectory's picture (:func:`plot_joint_trajectory`).
+    ``metadata``: text written into the file (matplotlib's ``savefig(metadata=...)``, e.g.
+    ``{"Description": ...}`` in a PNG)."""
     path = _output_path(path)
     solution = plan(scenario)
     if not solution.found:
         raise InvalidInput(f"no catch, so no joint trajectory to draw: {solution.message}")
     fig = _agg_figure(figsize=(10, 8), dpi=110)
     plot_joint_trajectory(solution.trajectory(dt), scenario.robot, axes=fig.subplots(3, 1, sharex=True))
-    _save(fig, path)
+    _save(fig, path, metadata)
     return solution
