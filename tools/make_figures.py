@@ -71,9 +71,9 @@ def facts(name: str) -> dict:
     sol = plan(_scenario(name))
     d = sol.details
     out = {"command": command(name), "method": sol.method, "mode": sol.mode.value, "swivel": sol.swivel,
-           "branch": sol.branch, "s": round(sol.s, 4), "catch_time": round(sol.catch_time, 4),
-           "evaluations": sol.evaluations, "table_evaluations": d.get("table_evaluations", 0)}
-    if f["kind"] == "arrival":
+           "branch": sol.branch, "s": round(sol.s, 4), "catch_time": round(sol.catch_time, 4)}
+    if f["kind"] == "arrival":  # the picture shows every evaluation: their counts are its facts
+        out.update(evaluations=sol.evaluations, table_evaluations=d.get("table_evaluations", 0))
         phases = d.get("iterate_phases") or []
         out["bracket_evaluations"] = sum(p == "bracket" for p in phases)
         out["search_evaluations"] = sum(p == "search" for p in phases)
