@@ -569,7 +569,11 @@ def _catch_rule(scenario: Scenario, sol: Solution, t0: float) -> Solution:
         sol, extra = _meet_exactly(scenario, sol)
     q = np.asarray(sol.q, dtype=float)
     robot = scenario.robot
-    traj, delay, why, qd = matched_approach(scenario, q, sol.catch_time - scenario.t_now)
+    quick = None if "nlp_status" in sol.details else scenario.arrival_model.approach_check(q, sol.catch_time - scenario.t_now)
+    if quick is not None:  # the closed form judges the approach (a search answer, no jerk limits)
+        traj, (delay, why, qd) = None, quick
+    else:
+        traj, delay, why, qd = matched_approach(scenario, q, sol.catch_time - scenario.t_now)
     if qd is not None:
         if traj is None and sol.details.get("formulation") == "trajectory" and sol.details.get("trajectory") is not None:
             # the NLP's own motion reaches the state within the limits at its nodes (it may where
@@ -631,6 +635,29 @@ def _meet_exactly(scenario: Scenario, sol: Solution) -> tuple[Solution, int]:
         return (c1 * x + c2 - r.time) if r.reachable else -math.inf, r
 
     a, (ga, _) = sol.s, g(sol.s)
+    # Newton steps with dt_r/ds (where the curve has it) aimed just past the meeting point
+    x, gx, pos = a, ga, None  # pos: (x, g, record) of a point found not late
+    for _ in range(3):
+        slope = am.slope_on(x, key)
+        if slope is None or not c1 - slope > 0.0 or not math.isfinite(gx):
+            break
+        x = min(x + (-gx + 1e-13) / (c1 - slope), scenario.conveyor.s_max)
+        gx, rx = g(x)
+        if 0.0 <= gx <= 1e-12:
+            pos = (x, gx, rx)
+            break
+        if gx > 0.0:
+            pos = (x, gx, rx) if pos is None or x < pos[0] else pos
+        elif math.isfinite(gx) and x > a:
+            a, ga = x, gx
+    if pos is not None and (pos[1] <= 1e-12 or a < pos[0]):
+        b, gb, rb = pos
+        if gb > 1e-12:
+            b, gb, rb = nonnegative_end(g, a, ga, b, gb, ftol=1e-12, xtol=1e-15, payload=rb)
+        moved = _solution_at(scenario, b, sol.mode, method=sol.method, evaluations=sol.evaluations, iterations=sol.iterations,
+                             t0=time.perf_counter() - sol.solve_time_s, window=sol.window, details=sol.details, arrival=rb,
+                             message=sol.message + f"; moved {b - sol.s:.3g} m on to where the robot is not late")
+        return moved, am.evaluations - n0
     step = 2.0 * max(-ga, 1e-12) / c1
     b, gb, rb = a, ga, None
     for _ in range(30):

@@ -25,22 +25,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from intercept.exceptions import InterceptError, InvalidInput
+from intercept.exceptions import InvalidInput
 
 from .analytic_ik import branch_name
 from .dip import AS_IS, DOWN, NEAREST, UP, dip_upper_bound
-from .hold import CATCH_RULES, belt_twist, target_state, target_velocities, target_velocity
-from .timing.state import state_duration_1, state_durations, state_margin_1
-from .arrival_table import DIRECTIONS, ArrivalTable, Piece, TableMixin
+from .arrival_table import ArrivalTable, Piece, TableMixin
+from .candidates import CandidatesMixin
+from .hold import CATCH_RULES
+from .matched import MatchedMixin
 from .robot import Robot
 
 __all__ = ["SWIVEL_DIRECTIONS", "BRANCH_RULES", "RobotArrival", "ArrivalModel", "ArrivalTable", "Piece", "CurveKey"]
 
 SWIVEL_DIRECTIONS = ("any", "cw", "ccw")
 BRANCH_RULES = ("any", "start")
-TWO_PI = 2.0 * math.pi
 CACHE_SIZE = 4096  # arrival records kept per model (least recently used dropped)
-SCALAR_BATCH = 6  # velocity-matched candidates of one point computed in plain Python up to this many
 IK_CACHE_SIZE = 32  # points whose IK solutions are kept (curves evaluated at the same point share them)
 
 #: A curve of t_r: (branch label, base direction). Label -1: the numeric IK's one branch.
@@ -78,7 +77,7 @@ class RobotArrival:
         return self.q is not None
 
 
-class ArrivalModel(TableMixin):
+class ArrivalModel(CandidatesMixin, MatchedMixin, TableMixin):
     """Evaluates t_r(s) for one robot, belt, start state, swivel and branch rule and timing law.
 
     Thread-safe: the record cache is guarded by a lock and bounded (least recently used
@@ -146,337 +145,6 @@ class ArrivalModel(TableMixin):
         self._state_closed_form = not getattr(timing, "jerk_limited", True) and v0_ok
         self._twist = None  # the belt's twist [v; 0], made when first needed
         self._v0_l = [0.0] * self.q0.size if v0 is None else np.asarray(v0, dtype=float).tolist()
-
-    # ------------------------------------------------------------------ candidates
-    def _allowed_labels(self, labels: np.ndarray) -> np.ndarray:
-        if self.branch == "any" or self.start_labels is None:
-            return np.ones(labels.shape, dtype=bool)
-        return np.isin(labels, list(self.start_labels))
-
-    def candidates(self, Q: np.ndarray, labels: np.ndarray, swivel: str | None = None):
-        """Joint targets of IK solutions ``Q`` (k, nq): ``(targets (m, nq), labels (m,),
-        direction codes (m,) (:data:`DIRECTIONS` index: 0 ccw, 1 cw, 2 none), durations (m,)
-        [s], rows (m,))``, one row per admissible (solution, base direction) with every joint
-        within its limits; ``rows`` indexes ``Q``."""
-        swivel = self.swivel if swivel is None else swivel
-        keep = np.nonzero(self._allowed_labels(labels))[0]
-        n = self.q0.size
-        empty = (np.zeros((0, n)), np.zeros(0, dtype=int), np.zeros(0, dtype=int), np.zeros(0), np.zeros(0, dtype=int))
-        if len(keep) == 0:
-            return empty
-        Qk, Lk = Q[keep], labels[keep]
-        lo, hi, q0, rev = self._lo, self._hi, self.q0, self._rev
-        k_lo = np.ceil((lo - Qk) / TWO_PI - 1e-12)
-        k_hi = np.floor((hi - Qk) / TWO_PI + 1e-12)
-        k_near = np.clip(np.round((q0 - Qk) / TWO_PI), k_lo, k_hi)
-        T = np.where(rev, Qk + TWO_PI * k_near, Qk)
-        ok = np.where(rev, k_lo <= k_hi, (Qk >= lo - 1e-12) & (Qk <= hi + 1e-12)).all(axis=1)
-        if self._swivel_joint:
-            v = Qk[:, 0]
-            up = np.maximum(np.ceil((q0[0] - 1e-12 - v) / TWO_PI), k_lo[:, 0])
-            down = np.minimum(np.floor((q0[0] + 1e-12 - v) / TWO_PI), k_hi[:, 0])
-            ok_up, ok_down = ok & (up <= k_hi[:, 0]), ok & (down >= k_lo[:, 0])
-            # +1: the base angle grows counter-clockwise seen from above.
-            (b_ccw, ok_ccw), (b_cw, ok_cw) = ((up, ok_up), (down, ok_down)) if self._sign > 0 else ((down, ok_down), (up, ok_up))
-            parts = []
-            for code, base, okd in ((0, b_ccw, ok_ccw), (1, b_cw, ok_cw)):
-                name = DIRECTIONS[code]
-                if swivel in ("any", name):
-                    sel = np.nonzero(okd)[0]
-                    Td = T[sel]
-                    Td[:, 0] = v[sel] + TWO_PI * base[sel]
-                    parts.append((Td, sel, code))
-            if not parts:
-                return empty
-            T = np.vstack([p[0] for p in parts])
-            sel = np.concatenate([p[1] for p in parts])
-            D = np.concatenate([np.full(len(p[1]), p[2]) for p in parts])
-        else:
-            sel = np.nonzero(ok)[0]
-            T = T[sel]
-            D = np.full(len(sel), 2)
-        if len(T) == 0:
-            return empty
-        return T, Lk[sel], D, self._durations(T, Qk, sel), keep[sel]
-
-    def candidates_list(self, sols, swivel: str | None = None, label: int | None = None) -> list:
-        """:meth:`candidates` in plain Python for the scalar hot path: ``[(target, label,
-        direction, duration [s]), ...]`` from ``[(q, label), ...]`` (only ``label``'s if given)."""
-        swivel = self.swivel if swivel is None else swivel
-        allowed = None if (self.branch == "any" or self.start_labels is None) else self.start_labels
-        lo, hi, q0, rev = self._lo_l, self._hi_l, self._q0_l, self._rev_l
-        n = len(q0)
-        out: list = []
-        raws: list = []  # each candidate's IK solution (the velocity-matched batch)
-        batch = self._matched and self._state_closed_form
-        ceil, floor = math.ceil, math.floor
-        for q, lab in self._labelled(sols, label):
-            if (label is not None and lab != label) or (allowed is not None and lab not in allowed):
-                continue
-            target = [0.0] * n
-            ok = True
-            for j in range(n):
-                v = q[j]
-                if rev[j]:
-                    k_lo = ceil((lo[j] - v) / TWO_PI - 1e-12)
-                    k_hi = floor((hi[j] - v) / TWO_PI + 1e-12)
-                    if k_lo > k_hi:
-                        ok = False
-                        break
-                    k = min(max(round((q0[j] - v) / TWO_PI), k_lo), k_hi)
-                    target[j] = v + TWO_PI * k
-                else:
-                    if v < lo[j] - 1e-12 or v > hi[j] + 1e-12:
-                        ok = False
-                        break
-                    target[j] = v
-            if not ok:
-                continue
-            if self._swivel_joint:
-                v = q[0]
-                k_lo = ceil((lo[0] - v) / TWO_PI - 1e-12)
-                k_hi = floor((hi[0] - v) / TWO_PI + 1e-12)
-                up = max(ceil((q0[0] - 1e-12 - v) / TWO_PI), k_lo)
-                down = min(floor((q0[0] + 1e-12 - v) / TWO_PI), k_hi)
-                options = []
-                ups = (up <= k_hi, v + TWO_PI * up)
-                downs = (down >= k_lo, v + TWO_PI * down)
-                ccw, cw = (ups, downs) if self._sign > 0 else (downs, ups)
-                if swivel in ("any", "ccw") and ccw[0]:
-                    options.append(("ccw", ccw[1]))
-                if swivel in ("any", "cw") and cw[0]:
-                    options.append(("cw", cw[1]))
-                for direction, base in options:
-                    t = list(target)
-                    t[0] = base
-                    out.append((t, lab, direction, None if batch else self._duration_list(t)))
-                    raws.append(q)
-            else:
-                out.append((target, lab, "none", None if batch else self._duration_list(target)))
-                raws.append(q)
-        if batch and len(out) > SCALAR_BATCH:  # the velocity-matched rule: every candidate in one call
-            raw = np.array(raws, dtype=float)
-            durations = self.matched_durations(np.array([c[0] for c in out]), raw, np.arange(len(out))).tolist()
-            out = [(t, lab, direction, dur) for (t, lab, direction, _), dur in zip(out, durations)]
-        elif batch:  # a few: in plain Python, one Jacobian per IK solution
-            qds: dict = {}
-            for i, (t, lab, direction, _) in enumerate(out):
-                key = id(raws[i])
-                if key not in qds:
-                    qds[key] = self._matched_velocity(raws[i])
-                qd = qds[key]
-                dur = math.inf if qd is None else state_duration_1(
-                    self._q0_l, t, self._v0_l, qd, self._v_l, self._a_l, self._lo_l, self._hi_l)
-                out[i] = (t, lab, direction, dur)
-        return out
-
-    def _labelled(self, sols, label: int | None):
-        """``(q, label)`` of the solutions, or with ``label`` given only its solution's, found
-        where it was last time first (labels are computed on demand)."""
-        qs = getattr(sols, "qs", None)
-        if label is None or qs is None:
-            return sols
-        hint = self._label_hint.get(label)
-        if hint is not None and hint < len(qs) and sols.label(hint) == label:
-            return ((qs[hint], label),)
-        for i in range(len(qs)):
-            if sols.label(i) == label:
-                self._label_hint[label] = i
-                return ((qs[i], label),)
-        return ()
-
-    def matched_margin(self, x: float, key: tuple, held, nearest=()) -> tuple[float, list | None]:
-        """How far [mixed units] the velocity-matched arrival on curve ``key`` at ``x`` [m] is
-        from an edge, with the 2*pi multiples ``held``: the smallest of the joint-limit slack
-        [rad] (turning direction included), the relative velocity slack ``1 - |qd| / v_max`` and
-        the position-range slack [rad] of the motion to that state; >= 0 where the curve exists
-        (continuous along it where the slowest joint and Ruckig's profile choice do not switch).
-        ``nearest``: joints whose held representative is the nearest to the start angle, which
-        stays the one chosen while within pi of it (``pi - |target - q0|``, a switch point).
-        Returns it with the raw IK solution (None where the branch has none: margin -1)."""
-        label, direction = key
-        q = self.raw_on(x, label)
-        if q is None:
-            return -1.0, None
-        margin = self.slack(q, direction, held)
-        target = [v + TWO_PI * k if r else v for v, k, r in zip(q, held, self._rev_l)]
-        for j in nearest:
-            margin = min(margin, math.pi - abs(target[j] - self._q0_l[j]))
-        qd = target_velocity(self.robot, self.conveyor, q)
-        if qd is None:
-            return min(margin, -1.0), q
-        qd = qd.tolist()
-        margin = min(margin, min(1.0 - abs(a) / v for a, v in zip(qd, self._v_l)))
-        if margin < 0.0:
-            return margin, q
-        _, rs = state_margin_1(self._q0_l, target, self._v0_l, qd, self._v_l, self._a_l, self._lo_l, self._hi_l)
-        return min(margin, rs), q
-
-    def _matched_velocity(self, q) -> list | None:
-        """``J(q)^+ [v; 0]`` as a list, None where singular or beyond a velocity limit."""
-        twist = self._twist
-        if twist is None:
-            twist = self._twist = belt_twist(self.conveyor)
-        qd = target_velocity(self.robot, self.conveyor, q, twist)
-        if qd is None:
-            return None
-        qd = qd.tolist()
-        return None if any(abs(x) > v for x, v in zip(qd, self._v_l)) else qd
-
-    def best_trapezoid(self, sols, swivel: str | None = None, label: int | None = None):
-        """The fastest candidate ``(target, label, direction, duration [s])`` of
-        :meth:`candidates_list` under the trapezoid law, or None: the same rule, computed with
-        the non-base joints' times shared by both base directions and a candidate abandoned as
-        soon as one joint alone is slower than the best so far."""
-        swivel = self.swivel if swivel is None else swivel
-        allowed = None if (self.branch == "any" or self.start_labels is None) else self.start_labels
-        lo, hi, q0, rev = self._lo_l, self._hi_l, self._q0_l, self._rev_l
-        a_l, v_l, v_a, lim = self._a_l, self._v_l, self._v_over_a_l, self._v2a_l
-        n = len(q0)
-        sqrt, ceil, floor = math.sqrt, math.ceil, math.floor
-        swivel_joint = self._swivel_joint
-        first = 1 if swivel_joint else 0
-        best_t, best = math.inf, None
-        filtered = label is not None or allowed is not None
-        indices = range(len(sols.qs))
-        if label is not None:  # one curve: find its solution, trying where it was last time first
-            hint = self._label_hint.get(label)
-            if hint is not None and hint < len(sols.qs) and sols.label(hint) == label:
-                indices = (hint,)
-            else:
-                indices = [i for i in indices if sols.label(i) == label][:1]
-                if indices:
-                    self._label_hint[label] = indices[0]
-        for i in indices:
-            q = sols.qs[i]
-            lab = sols.label(i) if filtered else i  # unfiltered: the label of the winner only
-            if filtered and ((label is not None and lab != label) or (allowed is not None and lab not in allowed)):
-                continue
-            target = list(q)
-            worst = 0.0
-            ok = True
-            for j in range(first, n):
-                v = q[j]
-                if rev[j]:
-                    x = v + TWO_PI * round((q0[j] - v) / TWO_PI)
-                    if x < lo[j] - 1e-12 or x > hi[j] + 1e-12:
-                        k_lo = ceil((lo[j] - v) / TWO_PI - 1e-12)
-                        k_hi = floor((hi[j] - v) / TWO_PI + 1e-12)
-                        if k_lo > k_hi:
-                            ok = False
-                            break
-                        x = v + TWO_PI * min(max(round((q0[j] - v) / TWO_PI), k_lo), k_hi)
-                    target[j] = x
-                elif v < lo[j] - 1e-12 or v > hi[j] + 1e-12:
-                    ok = False
-                    break
-                else:
-                    x = v
-                d = abs(x - q0[j])
-                t = 2.0 * sqrt(d / a_l[j]) if d < lim[j] else d / v_l[j] + v_a[j]  # as _durations, bit for bit
-                if t > worst:
-                    worst = t
-                    if worst >= best_t:
-                        ok = False
-                        break
-            if not ok:
-                continue
-            if not swivel_joint:
-                best_t, best = worst, (target, lab, "none", worst)
-                continue
-            v = q[0]
-            k_lo = ceil((lo[0] - v) / TWO_PI - 1e-12)
-            k_hi = floor((hi[0] - v) / TWO_PI + 1e-12)
-            up = max(ceil((q0[0] - 1e-12 - v) / TWO_PI), k_lo)
-            down = min(floor((q0[0] + 1e-12 - v) / TWO_PI), k_hi)
-            ups = (up <= k_hi, v + TWO_PI * up)
-            downs = (down >= k_lo, v + TWO_PI * down)
-            ccw, cw = (ups, downs) if self._sign > 0 else (downs, ups)
-            for direction, (exists, base) in (("ccw", ccw), ("cw", cw)):
-                if not exists or swivel not in ("any", direction):
-                    continue
-                d = abs(base - q0[0])
-                t = 2.0 * sqrt(d / a_l[0]) if d < lim[0] else d / v_l[0] + v_a[0]
-                total = t if t > worst else worst
-                if total < best_t:
-                    tgt = list(target)
-                    tgt[0] = base
-                    best_t, best = total, (tgt, lab, direction, total)
-        if best is not None and not filtered:
-            best = (best[0], sols.label(best[1]), best[2], best[3])
-        return best
-
-    def matched_duration(self, target) -> float:
-        """Minimum time [s] to the target *state* of the velocity-matched rule at joint target
-        ``target``: ``q_f = target``, ``qd_f = J(q_f)^+ [v_belt; 0]``
-        (:func:`~intercept.models.hold.target_velocity`; under a jerk-limited law also the
-        tracking acceleration, so the acceleration does not jump at the catch); ``inf`` where that velocity exceeds a
-        joint's limit, the configuration is singular, or the time-optimal motion to that state
-        takes a joint outside its position limits on the way."""
-        q = np.asarray(target, dtype=float)
-        if self.timing.jerk_limited:  # arriving with the hold's acceleration too: no jump at the catch
-            st = target_state(self.robot, self.conveyor, q)
-            qd, qdd = (None, None) if st is None else st
-            if qd is None or np.any(np.abs(qdd) > self._a):
-                return math.inf
-        else:
-            qd, qdd = target_velocity(self.robot, self.conveyor, q), None
-        if qd is None or np.any(np.abs(qd) > self._v):
-            return math.inf
-        try:
-            return self.timing.duration_to_state_within(self.q0, q, qd, self.v0, self._lo, self._hi, a_to=qdd)
-        except InterceptError:
-            # a target state Ruckig refuses: e.g. at |qd| near v_max with a tracking
-            # acceleration pushing on past it, under jerk limits no motion arrives there
-            return math.inf
-
-    def matched_durations(self, T, raw=None, rows=None) -> np.ndarray:
-        """:meth:`matched_duration` of every row of ``T`` (m, nq) [s]: under an acceleration-
-        limited law (no jerk limit, a start within the velocity limits) in one batch, the target
-        velocities from one Jacobian per IK solution ``raw[rows]`` (default: the rows of ``T``)
-        and the times to the target states in closed form
-        (:func:`~intercept.models.timing.state.state_durations`, Ruckig's second-order profiles);
-        else one Ruckig call per row."""
-        T = np.asarray(T, dtype=float).reshape(-1, self.q0.size)
-        if self._state_closed_form is False:
-            return np.array([self.matched_duration(row) for row in T], dtype=float).reshape(-1)
-        if raw is None:
-            raw, rows = T, np.arange(len(T))
-        uniq, inverse = np.unique(rows, return_inverse=True)
-        qd_u, ok_u = target_velocities(self.robot, self.conveyor, raw[uniq])
-        qd, ok = qd_u[inverse], ok_u[inverse]
-        with np.errstate(invalid="ignore"):
-            ok &= np.all(np.abs(qd) <= self._v, axis=1)
-        out = np.full(len(T), math.inf)
-        if ok.any():
-            out[ok] = state_durations(self.q0, T[ok], qd[ok], self.v0, self._v, self._a, self._lo, self._hi)
-        return out
-
-    def _duration_list(self, target: list) -> float:
-        if self._matched:
-            return self.matched_duration(target)
-        if not self._trapezoid:
-            return float(self.timing.duration(self.q0, np.array(target), self.v0))
-        worst = 0.0
-        sqrt = math.sqrt
-        for tj, qj, vj, aj, lim in zip(target, self._q0_l, self._v_l, self._a_l, self._v2a_l):
-            d = abs(tj - qj)
-            t = 2.0 * sqrt(d / aj) if d < lim else d / vj + vj / aj
-            if t > worst:
-                worst = t
-        return worst
-
-    def _durations(self, T: np.ndarray, raw: np.ndarray | None = None, rows: np.ndarray | None = None) -> np.ndarray:
-        """Durations [s] to the targets ``T`` (m, nq); under the velocity-matched rule ``raw[rows]``
-        are their IK solutions before the 2*pi shifts (one Jacobian each, shared by their
-        representatives and directions)."""
-        if self._matched:
-            return self.matched_durations(T, raw, rows)
-        if self._trapezoid:
-            d = np.abs(T - self.q0)
-            t = np.where(d < self._v2a, 2.0 * np.sqrt(d / self._a), d / self._v + self._v_over_a)
-            return t.max(axis=1)
-        return np.array([float(self.timing.duration(self.q0, row, self.v0)) for row in T])
 
     # ------------------------------------------------------------------ records
     def _record(self, s: float, cand) -> RobotArrival:
@@ -592,6 +260,8 @@ class ArrivalModel(TableMixin):
         ``1 / v`` when it cruises). The IK record of ``s`` is reused (:meth:`arrival_on` caches
         it), so the derivative costs one Jacobian.
         """
+        if self._matched and self._state_closed_form:
+            return self.matched_slope_on(s, key)
         if not self._trapezoid:
             return None
         rec = self.arrival_on(s, key)

@@ -30,7 +30,7 @@ import pinocchio as pin
 
 from .hold import SINGULAR_COND, belt_twist
 
-__all__ = ["CurveLimits", "curve_limits", "merge"]
+__all__ = ["CurveLimits", "curve_limits", "merge", "tracking_state_at"]
 
 TWO_PI = 2.0 * math.pi
 XTOL = 1e-9  # [m]: stretch ends are located to this
@@ -53,7 +53,7 @@ def merge(intervals: list) -> list:
     return out
 
 
-def _state(robot: Any, conveyor: Any, q: np.ndarray):
+def tracking_state_at(robot: Any, conveyor: Any, q: np.ndarray):
     """``(qd, qdd)`` of the tracking motion at ``q``, None where ``J`` is singular."""
     model, data, fid = robot.model, robot.data, robot.tool_frame_id
     frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -91,15 +91,22 @@ class CurveLimits:
         raw = np.asarray(raw, dtype=float)
         n = len(self.s)
         ok = np.all(np.isfinite(raw), axis=1)
-        q = raw.copy()
-        for i in range(1, n):  # unwrap the revolute joints along the curve
-            if ok[i] and ok[i - 1]:
-                q[i] = np.where(self._rev, raw[i] + TWO_PI * np.round((q[i - 1] - raw[i]) / TWO_PI), raw[i])
+        # unwrap the revolute joints along each run of nodes with a solution: the multiples
+        # added at a node are the sum of the steps' roundings since the run began
+        pair = np.zeros(n, dtype=bool)
+        pair[1:] = ok[1:] & ok[:-1]
+        with np.errstate(invalid="ignore"):
+            step = np.zeros_like(raw)
+            step[1:] = np.where(pair[1:, None] & self._rev, np.round((raw[:-1] - raw[1:]) / TWO_PI), 0.0)
+        total = np.cumsum(step, axis=0)
+        last_reset = np.maximum.accumulate(np.where(pair, 0, np.arange(n)))
+        q = raw + TWO_PI * (total - total[last_reset])
         self.q = q
         self.ok = ok.copy()
-        for i in range(1, n):
-            if ok[i] and ok[i - 1] and np.max(np.abs(q[i] - q[i - 1])) > JUMP:
-                self.ok[i] = False  # a jump: not followed across
+        with np.errstate(invalid="ignore"):
+            jump = np.zeros(n, dtype=bool)
+            jump[1:] = pair[1:] & (np.max(np.abs(q[1:] - q[:-1]), axis=1) > JUMP)
+        self.ok[jump] = False  # a jump: not followed across
         self.slack = np.full(n, -np.inf)
         idx = np.nonzero(self.ok)[0]
         if idx.size:
@@ -138,7 +145,7 @@ class CurveLimits:
         return np.where((cond <= SINGULAR_COND) & np.isfinite(cond), out, -1.0)
 
     def _va_slack(self, q: np.ndarray) -> float:
-        st = _state(self.robot, self.conveyor, q)
+        st = tracking_state_at(self.robot, self.conveyor, q)
         if st is None:
             return -1.0
         qd, qdd = st
@@ -273,16 +280,20 @@ class CurveLimits:
         d = np.asarray(targets, dtype=float) - self.q[idx]
         with np.errstate(invalid="ignore"):
             k = np.where(self._rev, np.round(d / TWO_PI), 0.0)
-        out = []
-        for i, row, fine in zip(idx.tolist(), k.tolist(), self.ok[idx].tolist()):
-            if not fine or any(v != v for v in row):
-                out.append([])
-                continue
-            key = (tuple(int(v) for v in row), float(travel), float(s_max))
+        fine = self.ok[idx] & np.all(np.isfinite(k), axis=1)
+        out: list = [[] for _ in range(len(idx))]
+        if not fine.any():
+            return out
+        rows, inverse = np.unique(k[fine].astype(int), axis=0, return_inverse=True)
+        lists = []
+        for row in rows.tolist():
+            key = (tuple(row), float(travel), float(s_max))
             hit = self._allowed.get(key)
             if hit is None:
-                hit = self._allowed[key] = self.allowed(np.asarray(key[0], dtype=float) * TWO_PI, travel, s_max)
-            out.append(hit)
+                hit = self._allowed[key] = self.allowed(np.asarray(row, dtype=float) * TWO_PI, travel, s_max)
+            lists.append(hit)
+        for i, u in zip(np.nonzero(fine)[0].tolist(), np.asarray(inverse).reshape(-1).tolist()):
+            out[i] = lists[u]
         return out
 
     def allowed_for(self, x: float, target: Any, travel: float, s_max: float) -> list:
@@ -293,10 +304,8 @@ class CurveLimits:
             i -= 1
         if not self.ok[i]:
             return []
-        ref = self.q[i] if self.s[i] == x else self.point(x, i)
-        if ref is None:
-            return []
-        d = np.asarray(target, dtype=float) - ref
+        # the multiples from the nearest node's configuration (within JUMP of the curve at x)
+        d = np.asarray(target, dtype=float) - self.q[i]
         shift = np.where(self._rev, TWO_PI * np.round(d / TWO_PI), 0.0)
         key = (tuple(np.round(shift / TWO_PI).astype(int).tolist()), float(travel), float(s_max))
         hit = self._allowed.get(key)

@@ -32,7 +32,7 @@ import numpy as np
 
 __all__ = ["state_time_bounds", "synchronised_state_duration", "state_profiles", "profile_range",
            "state_durations", "state_duration_1",
-           "state_margin_1", "range_slack_1"]
+           "state_margin_1", "range_slack_1", "state_duration_slope_1"]
 
 
 def _pmax_root(L, u0, uf, V, A):
@@ -278,3 +278,41 @@ def state_margin_1(q_from: list, q_to: list, v_from: list, v_to: list, v_max: li
     T = state_duration_1(q_from, q_to, v_from, v_to, v_max, a_max)
     ds = [q_to[j] - q_from[j] for j in range(len(q_from))]
     return T, range_slack_1(T, q_from, ds, v_from, v_to, v_max, a_max, lower, upper)
+
+
+def _root_slope_1(L: float, u0: float, uf: float, V: float, A: float, dL: float, duf: float) -> float:
+    """d/ds of :func:`_pmax_root_1` for ``L`` and ``uf`` changing at ``dL``, ``duf`` per unit."""
+    h = math.sqrt(max(A * L + 0.5 * (u0 * u0 + uf * uf), 0.0))
+    if h <= V:
+        if h == 0.0:
+            return math.inf
+        return (2.0 * (A * dL + uf * duf) / (2.0 * h) - duf) / A
+    return -duf / A + (dL + uf * duf / A) / V
+
+
+def state_duration_slope_1(q_from: list, q_to: list, v_from: list, v_to: list, v_max: list, a_max: list,
+                           dq_to: list, dv_to: list) -> tuple[float, float]:
+    """``(T, dT)``: :func:`state_duration_1` (no range check) and its derivative when the target
+    moves along a path, ``q_to`` at rate ``dq_to`` and ``v_to`` at rate ``dv_to`` (per unit of
+    the path's parameter, e.g. [rad/m] and [rad/s/m] along the belt): the derivative of the
+    duration that decides (the slowest joint's minimum time, or the end of a blocked interval
+    the synchronisation moved to). ``dT`` is a one-sided value where two joints tie."""
+    n = len(q_from)
+    T = state_duration_1(q_from, q_to, v_from, v_to, v_max, a_max)
+    best, slope = math.inf, 0.0
+    for j in range(n):
+        d, v0, vf, V, A = q_to[j] - q_from[j], v_from[j], v_to[j], v_max[j], a_max[j]
+        t0 = abs(vf - v0) / A
+        p0 = 0.5 * (v0 + vf) * t0
+        sgn = 1.0 if d >= p0 else -1.0
+        u0, uf, L, dL, duf = sgn * v0, sgn * vf, sgn * d, sgn * dq_to[j], sgn * dv_to[j]
+        root = _pmax_root_1(L, u0, uf, V, A)
+        options = [(root, lambda: _root_slope_1(L, u0, uf, V, A, dL, duf))] if root >= t0 else \
+            [(t0, lambda: math.copysign(1.0, vf - v0) * dv_to[j] / A if vf != v0 else 0.0)]
+        w0, wf, L2 = -u0, -uf, -L
+        if max(w0, wf) < 0.0 and L2 > -(w0 * w0 + wf * wf) / (2.0 * A) and d != p0:
+            options.append((_pmax_root_1(L2, w0, wf, V, A), lambda: _root_slope_1(L2, w0, wf, V, A, -dL, -duf)))
+        for t, slope_of in options:
+            if abs(t - T) < best:
+                best, slope = abs(t - T), slope_of()
+    return T, slope
