@@ -336,3 +336,14 @@ def test_ctrl_c_into_an_sqp_osqp_run_started_with_sigint_ignored():
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=60)
     assert p.returncode == 130 and out == "" and err.strip().splitlines()[-1] == "intercept: interrupted", err[-500:]
+
+
+@pytest.mark.parametrize("args, name", [((1.0, 1e-310, 1.0), "v_max"), ((1.0, 1.0, 1e-310), "a_max"),
+                                        ((1.0, [1.0, 1e-9], 1.0), r"v_max\[1\]")])
+def test_limits_that_small_are_not_limits(args, name):
+    from intercept.models.timing import trapezoid_time
+
+    with pytest.raises(InvalidInput, match=rf"{name} = .* is below 1e-06 .*not a limit"):
+        trapezoid_time(*args)  # was: inf
+    assert trapezoid_time(1.0, 1.0, 1.0) == 2.0  # d = v^2/a: cruise reached, T = d/v + v/a
+    assert trapezoid_time(1.0, 1e-6, 1.0) == pytest.approx(1e6 + 1e-6, rel=1e-12)  # the smallest limit taken

@@ -50,14 +50,28 @@ def _broadcast(*named: "tuple[str, np.ndarray]") -> None:
         raise InvalidInput(f"shapes do not broadcast together: {shapes}") from None
 
 
+#: Smallest joint limit (velocity, acceleration) a timing law takes, per s^k: a joint limited to
+#: less than a micro-unit per second is not limited but stopped (a turn takes 72 days), and
+#: limits near the smallest floats overflow the closed forms (trapezoid_time(1, 1e-310, 1) = inf).
+MIN_LIMIT = 1e-6
+
+
 def _positive_finite(name: str, value: Any) -> np.ndarray:
-    """``value`` as a float array, every entry > 0 and finite, else :class:`InvalidInput`."""
+    """``value`` as a float array, every entry finite and at least :data:`MIN_LIMIT`, else
+    :class:`InvalidInput` naming the entry."""
     arr = _as_floats(name, value)
     bad = ~(np.isfinite(arr) & (arr > 0.0))
     if bad.any():
         idx = _first_bad(bad) if arr.ndim else ()
         raise InvalidInput(
             f"{_fmt_index(name, idx)} = {float(arr[idx])!r} must be positive and finite"
+        )
+    small = arr < MIN_LIMIT
+    if small.any():
+        idx = _first_bad(small) if arr.ndim else ()
+        raise InvalidInput(
+            f"{_fmt_index(name, idx)} = {float(arr[idx])!r} is below {MIN_LIMIT:g} per s^k: a limit that small is "
+            "not a limit (give the joint's real limit)"
         )
     return arr
 
