@@ -324,10 +324,12 @@ class Scenario:
         if new.robot is self.robot and new.conveyor is self.conveyor and new.q0 is self.q0:
             new._shared = self._shared  # IK back end and tables: built once, shared
             k, now = self._arrival_key, new._model_key()
-            if (self._arrival is not None and self._model_is_current()
+            if (changes and self._arrival is not None and self._model_is_current()
                     and all(a is b for a, b in zip(k[:4], now[:4])) and k[4:] == now[4:]):
                 # the same start state, clock and rules (only the object, names, the hold or the
                 # cell changed): t_r does not depend on them, so one arrival model and its cache
+                # (replace() with no change: a fresh model on the shared tables, as a benchmark
+                # or an evaluation count needs)
                 # (taken when first used, if the copy's rules and clock are still the original's)
                 new._arrival, new._arrival_key = self._arrival, new._model_key()
         return new
