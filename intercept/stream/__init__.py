@@ -15,11 +15,11 @@ minute.
 
 The cell is the scenario's ``cell`` (:class:`~intercept.models.cell.Cell`: the place
 configuration and the release time); the catch rule, timing law, swivel and branch rules are
-the scenario's. See :mod:`intercept.stream.simulate` for the decision loop and the policies.
+the scenario's. See :mod:`intercept.stream.engine` for the decision loop and the policies.
 """
 
 from .result import RECORD_UNITS, StreamResult
-from .simulate import MAX_HORIZON, POLICIES, ModelCache, simulate
+from .engine import MAX_HORIZON, POLICIES, ModelCache, simulate
 from .sources import ObjectFileError, periodic_arrivals, poisson_arrivals, read_objects, write_objects
 
 __all__ = [

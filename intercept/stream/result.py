@@ -84,8 +84,9 @@ class StreamResult:
         summary: ``policy, horizon, objects, picked, lost, picked_fraction, picks_per_min,
             utilisation`` (busy time over the span from ``t_now`` to the last release or the
             last object's exit from the window, ``span_s``), ``decision_time_ms`` (``p50, p99,
-            max, mean, n``: the computation at each decision, the exact checks included, the
-            pick models' building not: ``model_time_ms``, ``models_built``),
+            max, mean, n``: the CPU time of the computation at each decision, on the thread that
+            made it (what a dedicated core would take, unaffected by other processes), the exact
+            checks included, the pick models' building not: ``model_time_ms``, ``models_built``),
             ``rejected_by_check`` (grid catches the exact check refused).
         scenario: the cell.
     """

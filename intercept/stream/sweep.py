@@ -25,7 +25,7 @@ def sweep_jobs(scenario, rates, speeds, policies, seeds: int, count: int, *, off
     """``(index, job)`` pairs: one job per belt speed [m/s] x rate [objects/s] x seed (0 to
     ``seeds - 1``), each a JSON-ready dict (the scenario as :meth:`Scenario.to_dict` with the
     speed set)."""
-    from .simulate import POLICIES
+    from .engine import POLICIES
 
     base = scenario.to_dict()
     bad = [p for p in policies if p not in POLICIES]
@@ -56,7 +56,7 @@ def run_job(job: dict, index: int = 0) -> dict:
     """One job's record (see the module); an error becomes the record's ``error``."""
     from intercept.models.scenario import Scenario
 
-    from .simulate import ModelCache, simulate
+    from .engine import ModelCache, simulate
     from .sources import poisson_arrivals
 
     t0 = time.perf_counter()

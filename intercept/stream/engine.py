@@ -70,11 +70,11 @@ class ModelCache:
         if m is not None:
             self._models.move_to_end(key)
             return m
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         sc = self.start_scenario(start, obj)
         release = self.scenario.cell.release_time if self.scenario.cell is not None else 0.0
         m = PickModel(sc, self.scenario.place, release, self.step)
-        self.build_s += time.perf_counter() - t0
+        self.build_s += time.thread_time() - t0
         self.built += 1
         self._models[key] = m
         while len(self._models) > self.size:
@@ -164,7 +164,7 @@ def simulate(scenario: Scenario, objects, policy: str = "cycle", horizon: int = 
                 o = objs[k]
                 live.append(_Live(k, o, o.t_detect - o.s_detect * c1, cache.get("place", o)))
                 p += 1
-            t_dec = time.perf_counter()
+            t_dec = time.thread_time()
             models = [cache.get(start, it.obj) if start == "initial" else it.place for it in live]
             keep = []
             for it, m in zip(live, models):
@@ -193,7 +193,7 @@ def simulate(scenario: Scenario, objects, policy: str = "cycle", horizon: int = 
             if done is None and point.s != float(m.s[row]):
                 point = m.point(row)  # the refined catch failed its check: the node's
                 done = check_pick(m, point, it.c2, t, scenario, law)
-            decisions.append(time.perf_counter() - t_dec)
+            decisions.append(time.thread_time() - t_dec)
             if done is None:
                 m.drop(row)  # the check refused the grid's catch: never offered again
                 rejected += 1
