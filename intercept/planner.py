@@ -316,7 +316,7 @@ def hold_windows(scenario: Scenario) -> dict:
     return out
 
 
-def _search_pieces(scenario: Scenario, window: tuple[float, float]):
+def _search_pieces(scenario: Scenario, window: tuple[float, float], hold: bool = True):
     """The arrival model's pieces inside ``window`` as plain search pieces (curve callables,
     tabulated values, exact-edge locators), and whether the table was built by this call."""
     am = scenario.arrival_model
@@ -327,7 +327,7 @@ def _search_pieces(scenario: Scenario, window: tuple[float, float]):
     out = []
     i_lo, i_hi = bisect.bisect_left(sn, lo), bisect.bisect_right(sn, hi)  # nodes within the window
     # A hold of grasp_hold seconds follows the belt from the catch (see _hold_pieces).
-    travel = scenario.conveyor.speed * scenario.grasp_hold
+    travel = scenario.conveyor.speed * scenario.grasp_hold if hold else 0.0
     kept = _kept(am, table)
     fns = kept["functions"]
     for pc in table.pieces:
@@ -367,13 +367,13 @@ def _search_pieces(scenario: Scenario, window: tuple[float, float]):
     return out, table, built
 
 
-def _plan_search(scenario: Scenario, method: str, tol: float, t0: float) -> Solution:
+def _plan_search(scenario: Scenario, method: str, tol: float, t0: float, hold: bool = True) -> Solution:
     window, why = search_window(scenario)
     if window is None:
         return _no_solution(method, t0, None, why)
     am = scenario.arrival_model
     n0, d0 = am.evaluations, am.derivatives
-    pieces, table, built = _search_pieces(scenario, window)
+    pieces, table, built = _search_pieces(scenario, window, hold)
     n1 = am.evaluations
     table_evals = n1 - n0  # 0 when the table was already built
     if not table.pieces:
@@ -552,11 +552,26 @@ def plan(
     tol = _check_tol(tol)
     if formulation is None:
         formulation = "trajectory" if scenario.catch == "velocity-matched" else "endpoint"
+    if (scenario.catch == "velocity-matched" and scenario.grasp_hold > 0.0 and scenario.timing != "ruckig"
+            and method in SEARCH_METHODS):
+        # The catches with a hold are a subset of those without: where the earliest catch without
+        # the hold has its hold inside the located hold limits of its curve, it is the earliest
+        # with the hold too, and the curves the search did not need are never walked.
+        first = _plan_search(scenario, method, tol, t0, hold=False)
+        if first.found:
+            out = _catch_rule(scenario, first, t0, certified_only=True)
+            if out is not None:
+                return out
+        sol = _plan_search(scenario, method, tol, t0)
+        extra = first.evaluations
+        sol = replace(sol, evaluations=sol.evaluations + extra,
+                      details={**sol.details, "first_stage_evaluations": extra})
+        return _catch_rule(scenario, sol, t0)
     sol = _plan(scenario, method, tol, t0, formulation, solver, warm_start, N)
     return _catch_rule(scenario, sol, t0) if scenario.catch == "velocity-matched" else sol
 
 
-def _catch_rule(scenario: Scenario, sol: Solution, t0: float) -> Solution:
+def _catch_rule(scenario: Scenario, sol: Solution, t0: float, certified_only: bool = False) -> Solution | None:
     """A catch under the velocity-matched rule: the approach stretched to the catch time (checked
     with Ruckig's minimum duration), the hold checked at its samples."""
     from intercept.models.hold import hold_violation
@@ -580,11 +595,15 @@ def _catch_rule(scenario: Scenario, sol: Solution, t0: float) -> Solution:
             # the time-optimal Ruckig motion leaves them: the search's t_r is inf there)
             sol = replace(sol, message=sol.message + f"; its own motion (details['trajectory']) is the approach: {why}")
             delay, why = 0.0, ""
+        if certified_only and (why or not _hold_certified(scenario, sol)):
+            return None  # the caller searches with the hold limits
         if not why and "nlp_status" not in sol.details and not _hold_certified(scenario, sol):
             # (an NLP answer's hold was checked by its judge; a search answer inside the hold
             # intervals of its curve is certified by them)
             why = hold_violation(robot, scenario.conveyor, q, sol.s, scenario.grasp_hold,
                                  j_max=robot.j_max if scenario.timing == "ruckig" else None)
+    if why and certified_only:
+        return None
     if why:
         return _no_solution(sol.method, t0, sol.window, f"the {sol.mode.value} catch at s = {sol.s:.6g} m found by "
                             f"{sol.method} is not executable under the velocity-matched rule: {why}; no catch is claimed",

@@ -144,6 +144,7 @@ class ArrivalModel(CandidatesMixin, MatchedMixin, TableMixin):
         v0_ok = v0 is None or bool(np.all(np.abs(np.asarray(v0, dtype=float)) <= self._v))
         self._state_closed_form = not getattr(timing, "jerk_limited", True) and v0_ok
         self._twist = None  # the belt's twist [v; 0], made when first needed
+        self._state_memo: OrderedDict = OrderedDict()  # target -> (qd, J^-1) of the last few (matched.py)
         self._v0_l = [0.0] * self.q0.size if v0 is None else np.asarray(v0, dtype=float).tolist()
 
     # ------------------------------------------------------------------ records

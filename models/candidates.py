@@ -139,14 +139,19 @@ class CandidatesMixin:
             durations = self.matched_durations(np.array([c[0] for c in out]), raw, np.arange(len(out))).tolist()
             out = [(t, lab, direction, dur) for (t, lab, direction, _), dur in zip(out, durations)]
         elif batch:  # a few: in plain Python, one Jacobian per IK solution
-            qds: dict = {}
+            states: dict = {}
             for i, (t, lab, direction, _) in enumerate(out):
                 key = id(raws[i])
-                if key not in qds:
-                    qds[key] = self._matched_velocity(raws[i])
-                qd = qds[key]
+                if key not in states:
+                    states[key] = self._jacobian_state(raws[i])
+                st = states[key]
+                qd = None if st is None else st[0].tolist()
+                if qd is not None and any(abs(x) > v for x, v in zip(qd, self._v_l)):
+                    qd = None
                 dur = math.inf if qd is None else state_duration_1(
                     self._q0_l, t, self._v0_l, qd, self._v_l, self._a_l, self._lo_l, self._hi_l)
+                if st is not None:
+                    self._remember_state(t, st)
                 out[i] = (t, lab, direction, dur)
         return out
 

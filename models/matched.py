@@ -13,11 +13,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pinocchio as pin
 
 from intercept.exceptions import InterceptError
 
 from .candidates import TWO_PI
-from .hold import belt_twist, target_state, target_velocities, target_velocity
+from .hold import SINGULAR_COND, belt_twist, target_state, target_velocities, target_velocity
 from .hold_limits import tracking_state_at
 from .timing.state import (
     _bounds_1,
@@ -62,15 +63,45 @@ class MatchedMixin:
         return min(margin, rs), q
 
     def _matched_velocity(self, q) -> list | None:
-        """``J(q)^+ [v; 0]`` as a list, None where singular or beyond a velocity limit."""
+        """``J(q)^+ [v; 0]`` as a list, None where singular or beyond a velocity limit; the
+        velocity and ``J^-1`` of the last few are kept (:meth:`_remember_state`)."""
+        st = self._jacobian_state(q)
+        if st is None:
+            return None
+        qd = st[0].tolist()
+        return None if any(abs(x) > v for x, v in zip(qd, self._v_l)) else qd
+
+    def _jacobian_state(self, q):
+        """``(qd, J^-1)`` at ``q`` (a square, non-singular ``J``; ``J^-1`` None for a redundant
+        arm), None where singular."""
         twist = self._twist
         if twist is None:
             twist = self._twist = belt_twist(self.conveyor)
-        qd = target_velocity(self.robot, self.conveyor, q, twist)
-        if qd is None:
+        robot = self.robot
+        J = pin.computeFrameJacobian(robot.model, robot.data, np.asarray(q, dtype=float), robot.tool_frame_id,
+                                     pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        if J.shape[0] != J.shape[1]:
+            qd = target_velocity(robot, self.conveyor, q, twist)
+            return None if qd is None else (qd, None)
+        try:
+            inv = np.linalg.inv(J)
+        except np.linalg.LinAlgError:
             return None
-        qd = qd.tolist()
-        return None if any(abs(x) > v for x, v in zip(qd, self._v_l)) else qd
+        if np.abs(J).sum(axis=0).max() * np.abs(inv).sum(axis=0).max() > SINGULAR_COND:
+            return None
+        return inv @ twist, inv
+
+    def _remember_state(self, target: list, state) -> None:
+        """Keep ``(qd, J^-1)`` of a candidate target (a slope or the approach check there next)."""
+        memo = self._state_memo
+        memo[tuple(target)] = state
+        if len(memo) > 16:
+            memo.popitem(last=False)
+
+    def _state_of(self, target):
+        """``(qd, J^-1)`` of a target: kept by :meth:`_remember_state`, else computed."""
+        hit = self._state_memo.get(tuple(float(x) for x in target))
+        return hit if hit is not None else self._jacobian_state(target)
 
     def matched_duration(self, target) -> float:
         """Minimum time [s] to the target *state* of the velocity-matched rule at joint target
@@ -127,11 +158,10 @@ class MatchedMixin:
         ``Solution.trajectory()`` still builds the motion with Ruckig."""
         if not self._state_closed_form:
             return None
-        if self._twist is None:
-            self._twist = belt_twist(self.conveyor)
-        qd = target_velocity(self.robot, self.conveyor, np.asarray(q_f, dtype=float), self._twist)
-        if qd is None:
+        st = self._state_of(q_f)
+        if st is None:
             return 0.0, "the joint target is singular: no joint velocity moves the tool with the belt", None
+        qd = st[0]
         v = self._v
         over = np.abs(qd) > v * (1 + 1e-7)
         if over.any():
@@ -170,10 +200,21 @@ class MatchedMixin:
         if not rec.reachable:
             return None
         self._evals.d = getattr(self._evals, "d", 0) + 1
-        st = tracking_state_at(self.robot, self.conveyor, np.asarray(rec.q, dtype=float))
-        if st is None:
-            return None
-        qd, qdd = st
+        q = np.asarray(rec.q, dtype=float)
+        kept = self._state_of(q)
+        if kept is None or kept[1] is None:  # singular, or a redundant arm: the general routine
+            st = tracking_state_at(self.robot, self.conveyor, q)
+            if st is None:
+                return None
+            qd, qdd = st
+        else:
+            qd, inv = kept
+            robot = self.robot
+            model, data, fid = robot.model, robot.data, robot.tool_frame_id
+            pin.forwardKinematics(model, data, q, qd, np.zeros_like(qd))
+            pin.updateFramePlacements(model, data)
+            a = pin.getFrameClassicalAcceleration(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            qdd = -(inv @ np.concatenate([a.linear, a.angular]))
         speed = float(self.conveyor.speed)
         vf = np.clip(qd, -self._v, self._v).tolist()
         _, slope = state_duration_slope_1(self._q0_l, rec.q.tolist(), self._v0_l, vf, self._v_l, self._a_l,
