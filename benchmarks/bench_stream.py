@@ -97,17 +97,20 @@ def saturation(sc: Scenario, spread: float, yaw: float, count: int) -> tuple[flo
 
 
 def bench_cell(robot: str, rule: str, seeds: int, count: int, spread: float | None, yaw: float, horizon: int,
-               factors=FACTORS, log=print) -> dict:
+               factors=FACTORS, log=print, detect: float | None = None) -> dict:
     make, default_spread = ROBOTS[robot]
     catch, hold = RULES[rule]
     sc = make()
+    if detect is not None:
+        sc = sc.replace(obj=ConveyedObject(float(detect), sc.obj.t_detect))
     if catch != "at-rest":
         sc = sc.replace(catch=catch, grasp_hold=hold)
     spread = default_spread if spread is None else spread
     unit = fk_unit(sc.robot)
     t_plan = further_plan_time(sc)
     mu, t_iso = saturation(sc, spread, yaw, max(60, count // 4))
-    log(f"\n== {robot} {rule} ({sc.name}, belt {sc.conveyor.speed:g} m/s, offsets +-{spread / 2:g} m, yaws +-{yaw / 2:g} rad)")
+    log(f"\n== {robot} {rule} ({sc.name}, belt {sc.conveyor.speed:g} m/s, window [{sc.conveyor.s_min:g}, "
+        f"{sc.conveyor.s_max:g}] m, detection at {sc.obj.s_detect:g} m, offsets +-{spread / 2:g} m, yaws +-{yaw / 2:g} rad)")
     log(f"   isolated cycle {t_iso:.3f} s; saturation rate mu = {mu:.3f} objects/s ({60 * mu:.1f} picks/min)")
     out = {"robot": robot, "rule": rule, "mu": mu, "t_iso": t_iso, "spread": spread, "fk_unit_s": unit,
            "plan_further_s": t_plan, "rates": {}}
@@ -176,6 +179,8 @@ def main(argv=None):
     ap.add_argument("--offset-spread", type=float, default=None, help="offsets uniform in +-W/2 m (default per robot)")
     ap.add_argument("--yaw-spread", type=float, default=0.6)
     ap.add_argument("--horizon", type=int, default=10)
+    ap.add_argument("--detect", type=float, default=None, metavar="S",
+                    help="detection point [m] (default: the scenario's): further upstream, the policies see more objects")
     ap.add_argument("--json", default=None, metavar="OUT.json", help="write the figures as JSON")
     args = ap.parse_args(argv)
     seeds, count = args.seeds, args.count
@@ -186,7 +191,8 @@ def main(argv=None):
     if args.tiny:
         seeds, count, rules, factors = 1, 30, ["at-rest"], (1.5,)
     print(f"bench_stream: {seeds} seeds x {count} objects per rate, horizon {args.horizon}, CPU times")
-    results = [bench_cell(r, rule, seeds, count, args.offset_spread, args.yaw_spread, args.horizon, factors)
+    results = [bench_cell(r, rule, seeds, count, args.offset_spread, args.yaw_spread, args.horizon, factors,
+                          detect=args.detect)
                for r in args.robots.split(",") for rule in rules]
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1, default=float))
