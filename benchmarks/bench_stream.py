@@ -15,7 +15,8 @@ belt (``--offset-spread``, default 0.3 m for the UR5, 0.2 m for the IRB 120: off
 Per cell:
 
 * **saturation rate** mu [objects/s]: the picks per second of the ``cycle`` policy when objects
-  never run out (Poisson arrivals at 4 objects per isolated cycle time), measured first;
+  never run out (Poisson arrivals at 4 objects per isolated cycle: the approach, hold, carry and
+  release of a lone object), measured first;
 * per rate factor (0.5, 1, 1.5) x seed: every policy on the same arrivals: picked fraction,
   picks/min; the gains of ``cycle`` and ``optimal`` (horizon 10) over ``fifo`` and ``spt`` (total
   picks over the seeds);
@@ -86,7 +87,8 @@ def saturation(sc: Scenario, spread: float, yaw: float, count: int) -> tuple[flo
     """(mu [objects/s], the isolated cycle time [s]): the ``cycle`` policy's pick rate when the
     belt is never empty."""
     iso = simulate(sc, periodic_arrivals(sc, pitch=10.0 * sc.conveyor.speed, count=5, seed=0), policy="cycle")
-    t_iso = statistics.median(r["release_end"] - r["approach_start"] for r in iso.picks) if iso.picks else 1.0
+    # the motions of an isolated cycle, not the wait for the object to come into reach
+    t_iso = statistics.median(r["approach_time"] + r["release_end"] - r["catch_time"] for r in iso.picks) if iso.picks else 1.0
     objs = poisson_arrivals(sc, rate=4.0 / t_iso, count=count, seed=10_000, offset_spread=spread, yaw_spread=yaw)
     run = simulate(sc, objs, policy="cycle", progress=False)
     picks = run.picks
@@ -111,7 +113,7 @@ def bench_cell(robot: str, rule: str, seeds: int, count: int, spread: float | No
     mu, t_iso = saturation(sc, spread, yaw, max(60, count // 4))
     log(f"\n== {robot} {rule} ({sc.name}, belt {sc.conveyor.speed:g} m/s, window [{sc.conveyor.s_min:g}, "
         f"{sc.conveyor.s_max:g}] m, detection at {sc.obj.s_detect:g} m, offsets +-{spread / 2:g} m, yaws +-{yaw / 2:g} rad)")
-    log(f"   isolated cycle {t_iso:.3f} s; saturation rate mu = {mu:.3f} objects/s ({60 * mu:.1f} picks/min)")
+    log(f"   isolated cycle's motions {t_iso:.3f} s; saturation rate mu = {mu:.3f} objects/s ({60 * mu:.1f} picks/min)")
     out = {"robot": robot, "rule": rule, "mu": mu, "t_iso": t_iso, "spread": spread, "fk_unit_s": unit,
            "plan_further_s": t_plan, "rates": {}}
     cost = []
