@@ -397,7 +397,7 @@ def _summarise(records: list[dict], skipped: int, wall: float) -> VerifySummary:
 
 def progress_bar(total: int, enabled: bool, unit: str, *, leave: bool = True):
     """A tqdm progress line on stderr (rate and ETA), or a disabled one that draws nothing."""
-    from tqdm.auto import tqdm
+    from tqdm import tqdm  # the text bar (tqdm.auto would want ipywidgets in a notebook)
 
     return tqdm(total=total, disable=not (enabled and total > 0), file=sys.stderr, unit=unit, leave=leave,
                 dynamic_ncols=True, mininterval=0.1)

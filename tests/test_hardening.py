@@ -188,7 +188,9 @@ def test_frozen_arrays_and_the_trapezoid_of_a_tiny_acceleration():
                 sc.conveyor.direction, sc.q0):
         with pytest.raises(ValueError):
             arr[0] = 1.0
-    assert trapezoid_time(1.0, 1.0, 1e-310) == pytest.approx(2e155)
+    with pytest.raises(InvalidInput, match="a_max = 1e-310 is below 1e-06"):  # issue 21: not a limit, refused
+        trapezoid_time(1.0, 1.0, 1e-310)
+    assert trapezoid_time(1.0, 1.0, 1e-6) == pytest.approx(2e3)  # the smallest limit taken: a triangle, finite
 
 
 # 3b. a full disk (or any OSError) in the CLI is one line, exit 2
