@@ -181,8 +181,9 @@ def _cmd_sweep(sc, args) -> int:
                     progress=False if args.quiet else None)
     rows = table(records)
     errors = [r for r in records if "error" in r]
+    report = str(save_sweep_report(records, args.report)) if args.report else None
     if args.json:
-        print(json.dumps({"scenario": sc.name, "jobs": len(records), "errors": len(errors), "table": rows}))
+        print(json.dumps({"scenario": sc.name, "jobs": len(records), "errors": len(errors), "table": rows, "report": report}))
     else:
         print(_header(sc))
         print(f"{len(records)} jobs ({len(errors)} errors), {args.count} objects each")
@@ -192,6 +193,6 @@ def _cmd_sweep(sc, args) -> int:
                   f"{r['picks_per_min']:10.1f}")
         for r in errors[:3]:
             print(f"  error in job {r['index']}: {r['error']}")
-    if args.report:
-        print(f"report: {save_sweep_report(records, args.report)}")
+        if report:
+            print(f"report: {report}")
     return 0

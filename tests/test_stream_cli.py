@@ -60,8 +60,10 @@ def test_stream_sweep_resumes(tmp_path):
     assert d["jobs"] == 4 and d["errors"] == 0 and len(d["table"]) == 4
     lines = out.read_text().splitlines()
     out.write_text("\n".join(lines[:2]) + "\n" + lines[2][:40])  # a run killed mid-record
-    r2 = run(*args, "--resume")
+    png = tmp_path / "sweep.png"
+    r2 = run(*args, "--resume", "--report", str(png))
     assert r2.returncode == 0, r2.stderr
+    assert png.stat().st_size > 10_000  # the report figure, from every record of the batch
     again = [json.loads(x) for x in out.read_text().splitlines()]
     assert sorted(x["index"] for x in again) == [0, 1, 2, 3]
     assert json.loads(r2.stdout)["table"] == d["table"]
