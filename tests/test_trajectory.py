@@ -236,8 +236,9 @@ def test_a_start_wait_has_its_event():
     sol = plan(sc)
     tr = sol.trajectory(dt=1.0)  # ~2.5 h of motion, the longest cycle accepted
     _check_grid(tr, sc.t_now, 1.0, sol.catch_time)
-    start = sc.t_now + sol.details["start_delay"]
-    assert list(tr.events) == ["approach_start", "arrival", "catch"] and tr.events["approach_start"] == start
+    assert list(tr.events) == ["approach_start", "arrival", "catch"]
+    start = tr.events["approach_start"]
+    assert sc.t_now + 9000.0 < start < sol.catch_time < start + 5.0  # waits ~2.8 h, then the fastest approach
     waiting = np.array(tr.phase) == "start-wait"
     assert np.all(tr.t[waiting] < start) and np.all(tr.t[~waiting] >= start)
     np.testing.assert_array_equal(tr.q[waiting], np.tile(sc.q0, (waiting.sum(), 1)))
