@@ -29,7 +29,10 @@ from .timing.state import (
     state_margin_1,
 )
 
-__all__ = ["MatchedMixin"]
+__all__ = ["MatchedMixin", "LONG_STRETCH"]
+
+#: An approach stretched by more than this [s] is judged by Ruckig's trajectory, not the closed form.
+LONG_STRETCH = 60.0
 
 
 class MatchedMixin:
@@ -173,6 +176,8 @@ class MatchedMixin:
         ds = [b - a for a, b in zip(q0, qf)]
         bounds = [_bounds_1(d, a, b, V, A) for d, a, b, V, A in zip(ds, v0, vf, self._v_l, self._a_l)]
         fastest = state_duration_1(q0, qf, v0, vf, self._v_l, self._a_l)
+        if T > fastest + LONG_STRETCH:
+            return None  # a stretch of minutes: Ruckig's own verdict (it may give up on it)
         blocked = any(b1 is not None and b1 < T < b2 for _, b1, b2 in bounds)
         if T < fastest - 1e-9 or blocked:
             out = "it cannot be stretched to end exactly then"
