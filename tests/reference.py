@@ -59,6 +59,14 @@ class RefRobot:
     j: np.ndarray | None
     base_sign: float  # +1: the base turns about +z, -1: about -z, 0: not vertical
 
+    @property
+    def pose_ik(self) -> PoseIK:
+        """The IK of this robot's tool poses (built once: it measures the arm's geometry)."""
+        ik = self.__dict__.get("_pose_ik")
+        if ik is None:
+            ik = self.__dict__["_pose_ik"] = PoseIK(self.model, self.fid)
+        return ik
+
     @classmethod
     def build(cls, urdf: Path, tool: str, a, j=None, v=None, lo=None, hi=None) -> "RefRobot":
         model = pin.buildModelFromUrdf(str(urdf))
@@ -210,6 +218,7 @@ class Target:
 
 
 _IK_CACHE: dict = {}  # (robot, belt numbers) -> {s: solutions}: shared by every reference of one belt
+_ROBOT_CACHE: dict = {}  # robot description -> RefRobot (its IK geometry measured once)
 
 
 class Reference:
@@ -239,24 +248,37 @@ class Reference:
         self.swivel, self.branch, self.catch = swivel, branch, catch
         self.hold = float(grasp_hold)
         self.timing = Timing(robot, timing, self.q0, v0)
-        self.ik = PoseIK(robot.model, robot.fid)
+        self.ik = robot.pose_ik
         key = (robot_key or id(robot.model), tuple(self.origin.tolist()), tuple(self.R.ravel().tolist()), tuple(self.d.tolist()))
         self._ik_cache = _IK_CACHE.setdefault(key, {})
         self.start_labels = self.ik.labels_near(self.q0) if branch == "start" else None
+        #: the other reading of a start configuration within a factor 2 of the singular tolerance
+        #: (1e-6 of a flag's scale: a start angle 1e-6 rad from a stretched elbow is on the edge
+        #: of it, where rounding decides), or None
+        self.alt_start_labels = None
+        if branch == "start":
+            loose, strict = self.ik.labels_near(self.q0, 2e-6), self.ik.labels_near(self.q0, 0.5e-6)
+            if loose != strict:
+                self.alt_start_labels = strict if self.start_labels == loose else loose
         self._targets: dict = {}
+        self._holds: dict = {}
 
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_dict(cls, d: dict, base_dir=None) -> "Reference":
         conv, obj = d["conveyor"], d["object"]
         spec = d["robot"]
-        return cls(RefRobot.from_spec(spec, base_dir), q0=d["q0"], origin=conv["origin"], direction=conv["direction"],
+        key = json.dumps([spec, str(base_dir)], sort_keys=True)
+        robot = _ROBOT_CACHE.get(key)
+        if robot is None:
+            robot = _ROBOT_CACHE[key] = RefRobot.from_spec(spec, base_dir)
+        return cls(robot, q0=d["q0"], origin=conv["origin"], direction=conv["direction"],
                    speed=conv["speed"], window=conv["window"], grasp_height=conv.get("grasp_height", 0.0),
                    grasp_yaw=conv.get("grasp_yaw", 0.0), s_detect=obj["s_detect"], t_detect=obj.get("t_detect", 0.0),
                    offset=obj.get("offset", 0.0), yaw=obj.get("yaw", 0.0), t_now=d.get("t_now", 0.0),
                    swivel=d.get("swivel", "any"), branch=d.get("branch", "any"), timing=d.get("timing", "trapezoid"),
                    v0=d.get("start_velocity"), catch=d.get("catch", "at-rest"), grasp_hold=d.get("grasp_hold", 0.0),
-                   robot_key=json.dumps(spec, sort_keys=True))
+                   robot_key=key)
 
     @classmethod
     def of(cls, sc) -> "Reference":
@@ -267,9 +289,13 @@ class Reference:
         if preset is not None:
             robot, key = _shipped(preset), preset
         elif getattr(r, "urdf_path", None) is not None:
-            robot = RefRobot.build(r.urdf_path, r.tool_frame, np.array(r.a_max), None if r.j_max is None else np.array(r.j_max),
-                                   np.array(r.v_max), np.array(r.q_lower), np.array(r.q_upper))
-            key = (str(r.urdf_path), np.array(r.q_lower).tobytes(), np.array(r.q_upper).tobytes())
+            key = (str(r.urdf_path), r.tool_frame, *(None if x is None else np.array(x).tobytes()
+                                                     for x in (r.a_max, r.j_max, r.v_max, r.q_lower, r.q_upper)))
+            robot = _ROBOT_CACHE.get(key)
+            if robot is None:
+                robot = _ROBOT_CACHE[key] = RefRobot.build(
+                    r.urdf_path, r.tool_frame, np.array(r.a_max), None if r.j_max is None else np.array(r.j_max),
+                    np.array(r.v_max), np.array(r.q_lower), np.array(r.q_upper))
         else:
             robot = RefRobot.of_model(r.model, r.tool_frame, np.array(r.a_max), None if r.j_max is None else np.array(r.j_max),
                                       np.array(r.v_max), np.array(r.q_lower), np.array(r.q_upper))
@@ -301,7 +327,16 @@ class Reference:
         s = float(s)
         hit = self._ik_cache.get(s)
         if hit is None:
-            hit = self._ik_cache[s] = self.ik.solve(self.pose(s), n_random=24)
+            near = min(self._ik_cache, key=lambda x: abs(x - s), default=None)
+            if near is not None and abs(near - s) <= 0.5 * DISCOVERY_STEP:
+                # a solved point close by: continued from its solutions (it looked for more)
+                seeds = self._ik_cache[near]
+                hit = self.ik.solve(self.pose(s), seeds=seeds, flip=False)
+                if len(hit) < self.ik.max_solutions:  # near a reach edge: branches the neighbour has not
+                    hit = self.ik.solve(self.pose(s), seeds=seeds, n_random=24)
+            else:
+                hit = self.ik.solve(self.pose(s), n_random=24)
+            self._ik_cache[s] = hit
         return hit
 
     def scan(self, xs) -> None:
@@ -314,10 +349,14 @@ class Reference:
         got: dict = {}
         last_look = -math.inf
         for k, x in enumerate(xs):
-            # looking for more branches (flips, random seeds): at the first point, and every
-            # DISCOVERY_STEP along the belt while fewer than the most a pose has are known
-            look = k == 0 or (len(prev) < self.ik.max_solutions and x - last_look >= DISCOVERY_STEP)
-            got[x] = self.ik.solve(self.pose(x), seeds=prev, n_random=24 if k == 0 else 4, flip=look)
+            # looking for more branches (flips, random seeds): at the ends, at every point where
+            # none is known (the belt coming back into reach), and every DISCOVERY_STEP along
+            # the belt while fewer than the most a pose has are known
+            look = k in (0, len(xs) - 1) or not prev or (len(prev) < self.ik.max_solutions
+                                                          and x - last_look >= DISCOVERY_STEP)
+            # (random seeds find what the flips of known solutions cannot)
+            n_random = 24 if k in (0, len(xs) - 1) else (4 if prev else 6)
+            got[x] = self.ik.solve(self.pose(x), seeds=prev, n_random=n_random, flip=look)
             if look:
                 last_look = x
             prev = got[x]
@@ -332,6 +371,11 @@ class Reference:
         self._ik_cache.update(got)
 
     # ------------------------------------------------------------------ targets
+    def use_start_labels(self, labels) -> None:
+        """Take ``labels`` as the start configuration's branches (forgets the targets)."""
+        self.start_labels = frozenset(labels)
+        self._targets.clear()
+
     def targets(self, s: float, swivel: str | None = None) -> list:
         """Every admissible joint target at ``s`` [m] with its duration (inf entries dropped)."""
         swivel = self.swivel if swivel is None else swivel
@@ -379,10 +423,15 @@ class Reference:
         if state is None:
             return math.inf
         qd, qdd = state
-        if np.any(np.abs(qd) > self.robot.v):
+        # a limit met within 1e-9 (relative) is met: the library locates such edges to 1e-9 m, and
+        # Ruckig refuses a target beyond the limit by its rounding
+        r = self.robot
+        if np.any(np.abs(qd) > r.v * (1 + 1e-9)):
             return math.inf
-        if qdd is not None and np.any(np.abs(qdd) > self.robot.a):
+        if qdd is not None and np.any(np.abs(qdd) > r.a * (1 + 1e-9)):
             return math.inf
+        qd = np.clip(qd, -r.v, r.v)
+        qdd = None if qdd is None else np.clip(qdd, -r.a, r.a)
         return self.timing.to_state(q, qd, qdd)
 
     def time(self, s: float, swivel: str | None = None) -> float:
@@ -433,6 +482,13 @@ class Reference:
         hold = self.hold if hold is None else float(hold)
         if hold <= 0.0:
             return ""
+        key = (float(s), hold, np.asarray(q_f, dtype=float).tobytes())
+        hit = self._holds.get(key)
+        if hit is None:
+            hit = self._holds[key] = self._hold_walk(q_f, float(s), hold)
+        return hit
+
+    def _hold_walk(self, q_f, s: float, hold: float) -> str:
         if s + self.speed * hold > self.s_max + 1e-12:
             return "past the window"
         r, tol = self.robot, 1e-6
@@ -521,3 +577,18 @@ def reference(sc) -> Reference:
     if ref is None:
         ref = _REFS[key] = Reference.of(sc)
     return ref
+
+
+def supported(sc) -> bool:
+    """Can the reference model this scenario's robot: six revolute joints in its URDF as
+    Pinocchio reads it (the IK's flips and folds are those of a 6R arm; a URDF "continuous" joint
+    is read as two coordinates)."""
+    model = sc.robot.model
+    path = getattr(sc.robot, "urdf_path", None)
+    if getattr(sc.robot, "preset_name", None) is None and path is not None:
+        key = ("supported", str(path))
+        if key not in _ROBOT_CACHE:
+            _ROBOT_CACHE[key] = pin.buildModelFromUrdf(str(path))
+        model = _ROBOT_CACHE[key]
+    kinds = [model.joints[j].shortname() for j in range(1, model.njoints)]
+    return model.nq == model.nv == 6 and all(k.startswith("JointModelR") and "Unbounded" not in k for k in kinds)

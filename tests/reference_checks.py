@@ -27,10 +27,7 @@ def _jumps_near(ref: Reference, x: float, swivel=None) -> bool:
     return math.isfinite(a) and abs(a - b) > 1e-4
 
 
-def assert_same_t_r(sc, xs, ref: Reference | None = None, swivel=None, what: str = "") -> np.ndarray:
-    """The library's t_r at ``xs`` equals the reference's (returns the reference's values)."""
-    ref = reference(sc) if ref is None else ref
-    xs = np.asarray(xs, dtype=float)
+def _differences(sc, ref: Reference, xs, swivel) -> tuple[list, np.ndarray]:
     want = ref.times(xs, swivel)
     got = sc.robot_arrival_times(xs, swivel)
     bad = []
@@ -39,6 +36,26 @@ def assert_same_t_r(sc, xs, ref: Reference | None = None, swivel=None, what: str
             continue
         if not _jumps_near(ref, x, swivel):
             bad.append((x, g, w))
+    return bad, want
+
+
+def assert_same_t_r(sc, xs, ref: Reference | None = None, swivel=None, what: str = "") -> np.ndarray:
+    """The library's t_r at ``xs`` equals the reference's (returns the reference's values). A
+    start configuration on the edge of a singularity's tolerance may be read either way: the
+    reference's other reading is tried (and kept) where the first disagrees."""
+    ref = reference(sc) if ref is None else ref
+    xs = np.asarray(xs, dtype=float)
+    bad, want = _differences(sc, ref, xs, swivel)
+    if bad and ref.alt_start_labels is not None:
+        first = ref.start_labels
+        ref.use_start_labels(ref.alt_start_labels)
+        ref.alt_start_labels = first
+        bad2, want2 = _differences(sc, ref, xs, swivel)
+        if bad2:
+            ref.alt_start_labels = ref.start_labels
+            ref.use_start_labels(first)
+        else:
+            bad, want = bad2, want2
     assert not bad, f"{what or sc.name}: t_r differs from the reference at {len(bad)} of {xs.size} points, " \
                     f"first (s, library, reference): {bad[:3]}"
     return want
@@ -78,7 +95,9 @@ def assert_plan(sc, sol, *, n: int = 201, tol: float = 1e-4, ref: Reference | No
     if w is None:
         assert not sol.found, f"{name}: a catch at {sol.s} where the object has left the window"
         return ref
-    xs = np.linspace(w[0], w[1], n)
+    # points of the tracking window (shared by every object on the belt) from the searched window's start
+    grid = np.linspace(ref.s_min, ref.s_max, n)
+    xs = np.concatenate([[w[0]], grid[grid > w[0]]])
     want = assert_same_t_r(sc, xs, ref, what=name) if compare else ref.times(xs)
     t_o = np.array([ref.object_time(x) for x in xs])
     timely = want <= t_o
@@ -98,7 +117,13 @@ def assert_plan(sc, sol, *, n: int = 201, tol: float = 1e-4, ref: Reference | No
     assert np.all(q >= r.lo - 1e-9) and np.all(q <= r.hi + 1e-9), f"{name}: q outside the URDF limits"
     t_q = ref.t_now + ref.duration(q)
     assert math.isfinite(t_q), f"{name}: the catch's target has no admissible motion under the reference"
-    assert t_q >= ref.time(s) - 1e-9, f"{name}: the catch's time {t_q} is below the reference's t_r {ref.time(s)}"
+    t_ref, slack = ref.time(s), 1e-9
+    if not math.isfinite(t_ref):
+        # a catch on an edge the library locates to 1e-9 m (at a fold the branch flags' signs are
+        # not defined closer than that): the reference's t_r 1e-8 m either side
+        t_ref, slack = min(ref.time(s - 1e-8), ref.time(s + 1e-8)), 1e-6
+    assert math.isfinite(t_ref), f"{name}: the reference has no admissible target at the catch s = {s}"
+    assert t_q >= t_ref - slack, f"{name}: the catch's time {t_q} is below the reference's t_r {t_ref}"
     assert abs(sol.object_arrival - ref.object_time(s)) < 1e-9
     if sc.catch == "velocity-matched":
         assert abs(sol.details["earliest_arrival"] - t_q) < 1e-8, (name, sol.details["earliest_arrival"], t_q)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import zlib
 
 import numpy as np
 import pinocchio as pin
@@ -62,7 +63,6 @@ class PoseIK:
         self.model, self.data, self.fid = model, model.createData(), fid
         self.nq = model.nq
         self.max_solutions = max_solutions
-        self.rng = np.random.default_rng(20240522)
         self.eye = np.eye(self.nq)
         self._setup_geometry()
 
@@ -158,7 +158,7 @@ class PoseIK:
         M = self.data.oMf[self.fid]
         pw = M.rotation @ self.pw_tool + M.translation
         scales = (float(np.linalg.norm(pw - p[0])) + 1.0, self._elbow_scale(q), 1.0)
-        opts = [(0, 1) if abs(v) <= rel * sc else (int(v < 0),) for v, sc in zip((s, e, w), scales)]
+        opts = [(0, 1) if abs(v) <= rel * sc else (int(v < 0),) for v, sc in zip((s, e, w), scales)]  # noqa: E501
         return frozenset(4 * a + 2 * b + c for a in opts[0] for b in opts[1] for c in opts[2])
 
     # ------------------------------------------------------------------ Newton
@@ -216,7 +216,11 @@ class PoseIK:
 
     # ------------------------------------------------------------------ seeds
     def flips(self, q) -> list:
-        """Seeds on the other branches of solution ``q`` of the pose ``target``."""
+        """Seeds on the other branches of solution ``q`` of the pose being solved: the base
+        mirrored about the wrist point's azimuth, the elbow bent the other way about its
+        stretched angle, the wrist flipped about its straight angle (and their combinations), and
+        seeds at the folds where two branches merge (elbow stretched, wrist straight, the base
+        between its two solutions): near a reach edge the branches there have small basins."""
         out = []
         for shoulder, elbow, wrist in itertools.product((0, 1), repeat=3):
             if not (shoulder or elbow or wrist):
@@ -238,6 +242,11 @@ class PoseIK:
                     out.append(y)
             else:
                 out.append(x)
+        for j, value in ((2, self.q3_stretched), (4, self.q5_straight), (0, self._wrist_azimuth + 0.5 * math.pi),
+                         (0, self._wrist_azimuth - 0.5 * math.pi)):
+            x = np.array(q, dtype=float)
+            x[j] = value
+            out.append(x)
         return out
 
     def solve(self, target: pin.SE3, seeds=(), n_random: int = 16, flip: bool = True) -> list:
@@ -257,13 +266,15 @@ class PoseIK:
             return True
 
         for seed in seeds:
-            q = self.newton(np.asarray(seed, dtype=float), target, 12, 1e-3, 4)
+            q = self.newton(np.asarray(seed, dtype=float), target, 20, 1e-2, 6)
             if q is not None:
                 add(q)
         if not flip:
             return found
         queue = [x for q in found for x in self.flips(q)]
-        randoms = list(self.rng.uniform(-math.pi, math.pi, (n_random, self.nq)))
+        # random seeds drawn from the pose itself: the same answer whatever was solved before
+        rng = np.random.default_rng(zlib.crc32(target.homogeneous.tobytes()))
+        randoms = list(rng.uniform(-math.pi, math.pi, (n_random, self.nq)))
         while (queue or randoms) and len(found) < self.max_solutions:
             seed = queue.pop(0) if queue else randoms.pop(0)
             q = self.newton(seed, target, 60, 0.05, 10)

@@ -1,7 +1,8 @@
 """plan(method="casadi"|"auto"), joint-limit gaps in the window, and the NLP fallback.
 
 Each scenario here is built to break one assumption of the 1-D search; the references are dense
-sampling of t_o - t_r and the NLP.
+sampling of t_o - t_r (the search), the independent reference of ``tests/reference.py`` (the
+model: its own IK, representatives, limits and timing) and the NLP.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from intercept import InvalidInput, Mode, Scenario, Status, plan
 from intercept.models import ConveyedObject, Robot
 
 from conftest import fresh, preset
+from reference_checks import assert_plan
 
 GRID = np.linspace(-0.4, 0.4, 8001)
 
@@ -61,10 +63,14 @@ def test_joint_limit_gap_splits_the_window(s_detect, mode):
     assert sol.found and sol.mode is mode
     searched = sol.details["pieces"]  # the intervals searched, in order: none crosses the gap
     assert all(not (a < 0.0 < b) for a, b in searched)
-    assert sol.s == pytest.approx(expected, abs=2e-4)
+    # no later than the grid's first admissible point, earlier by less than one grid cell
+    h = float(GRID[1] - GRID[0])
+    assert expected - h - 1e-9 <= sol.s <= expected + 1e-9, (sol.s, expected)
     assert sc.robot.within_limits(sol.q) and 0.0 <= sol.q[2] <= 2.2
+    assert_plan(sc, sol, n=101)  # the model under the gap: the reference's t_r, with the narrowed elbow limits
     nlp = plan(sc, method="casadi", warm_start="cold")
-    assert nlp.found and nlp.catch_time == pytest.approx(sol.catch_time, abs=1e-3)
+    # the endpoint NLP is exact (no discretisation): within the search's tol on |t_o - t_r|
+    assert nlp.found and nlp.catch_time == pytest.approx(sol.catch_time, abs=1e-4)
     auto = plan(sc, method="auto")
     assert auto.details["answered_by"] == "search" and auto.s == pytest.approx(sol.s)
 
@@ -79,6 +85,7 @@ def test_the_search_finds_an_admissible_window_narrower_than_the_table(margin):
     search = plan(sc.replace())
     assert search.found and search.mode is Mode.OPTIMAL
     assert abs(sc.object_arrival_time(search.s) - sc.robot_arrival_time(search.s)) <= 1e-4
+    assert_plan(sc, search, n=101)
     if expected is not None:
         assert search.s <= expected + 1e-9
     auto = plan(sc.replace(), method="auto")
@@ -106,6 +113,8 @@ def test_plan_casadi_returns_a_solution(formulation):
     sol = plan(sc, method="casadi", formulation=formulation)
     assert sol.found and sol.method == "casadi" and sol.iterations > 0
     assert sol.details["formulation"] == formulation and sol.details["solver"] == "ipopt"
+    # the endpoint NLP is exact; the trajectory NLP's piecewise-constant accelerations on N
+    # intervals cannot reproduce the trapezoid: up to ~1 % of the motion (intercept.verify's bound)
     assert sol.catch_time == pytest.approx(ref.catch_time, rel=1e-2 if formulation == "trajectory" else 1e-5)
     data = sc.robot.model.createData()
     pin.framesForwardKinematics(sc.robot.model, data, sol.q)
@@ -132,7 +141,12 @@ def test_cli_solve_casadi_and_compare():
     methods = [row["method"] for row in rows]
     assert methods[:3] == ["newton", "improved", "bisection"] and "casadi endpoint/ipopt" in methods and methods[-1].startswith("auto")
     times = [row["catch_time"] for row in rows if row["status"] == "intercept"]
-    assert len(times) == len(rows) and max(times) - min(times) < 0.01 * min(times)
+    assert len(times) == len(rows)
+    # the searches (tol 1e-4 s on |t_o - t_r|) and the endpoint NLPs are exact: within 2 tol of
+    # each other; a trajectory NLP within 1 % of the motion (its discretisation, as above)
+    exact = [row["catch_time"] for row in rows if "trajectory" not in row["method"]]
+    assert max(exact) - min(exact) < 2e-4, exact
+    assert max(times) - min(times) < 0.01 * min(times)
     r = _cli("compare", "--scenario", "front-end")
     assert r.returncode == 0 and "casadi endpoint/sqp-osqp" in r.stdout
     r = _cli("solve", "--method", "casadi", "--solver", "snopt")
@@ -153,11 +167,17 @@ def test_discontinuous_t_r_is_searched_piece_by_piece(name):
     g = np.array([sc.object_arrival_time(x) - sc.robot_arrival_time(x) for x in xs])
     ok = (g >= 0) & (xs >= sc.object_position(sc.t_now))
     expected = float(xs[np.argmax(ok)])
+    h = float(xs[1] - xs[0])
     for method in ("improved", "bisection"):
         sol = plan(sc.replace(), method=method)
         assert sol.found
-        assert sol.s == pytest.approx(expected, abs=2e-4)
-        assert abs(sc.object_arrival_time(sol.s) - sc.robot_arrival_time(sol.s)) <= 1e-4 or sol.mode is Mode.WAITING
+        gap = sc.object_arrival_time(sol.s) - sc.robot_arrival_time(sol.s)
+        # not before the grid's first admissible point by a cell or more; after it only within
+        # the search's tol band (|t_o - t_r| <= 1e-4 s at an optimal catch)
+        assert expected - h - 1e-9 <= sol.s, (sol.s, expected)
+        assert sol.s <= expected + 1e-9 or abs(gap) <= 1e-4, (sol.s, expected, gap)
+        assert abs(gap) <= 1e-4 or sol.mode is Mode.WAITING
+        assert_plan(sc, sol, n=101)
 
 
 def test_window_without_a_table_node_inside():
@@ -173,13 +193,26 @@ def test_nlp_refuses_jerk_limited_timing_and_auto_says_why():
     sc = preset("front-center").replace(timing="ruckig")
     with pytest.raises(InvalidInput, match="trapezoid timing law"):
         plan(sc, method="casadi")
+    # the window made narrow for the trapezoid's t_r: under Ruckig's slower t_r there is no catch,
+    # the search finds no sign change and would call the NLP, which cannot model Ruckig: auto
+    # answers with the search and says why
     narrow = _narrow_window_scenario(0.001).replace(timing="ruckig")
     auto = plan(narrow, method="auto")
-    assert auto.details["answered_by"] == "search"
-    if auto.details["fallback_reason"]:
-        assert "not available" in auto.details["fallback"]
-    if auto.found:  # whatever answered, a catch is admissible under the scenario's own t_r
-        assert narrow.robot_arrival_time(auto.s) <= auto.catch_time + 1e-9
+    assert auto.details["answered_by"] == "search" and not auto.found
+    assert "no sign change" in auto.details["fallback_reason"] and "not available" in auto.details["fallback"]
+    assert_plan(narrow, auto, n=101)  # and there is indeed none (the reference's Ruckig t_r)
+    # made narrow for Ruckig's own t_r (1 ms margin): the search stands behind its catch
+    base = preset("front-center").replace(timing="ruckig")
+    xs = GRID[::10]
+    c2 = float(np.min(np.array([base.robot_arrival_time(x) for x in xs]) - xs / 2.0) + 1e-3)
+    d = base.to_dict()
+    d["conveyor"]["speed"] = 2.0
+    d["object"] = {"s_detect": 0.0, "t_detect": c2}
+    ok = Scenario.from_dict(d)
+    auto = plan(ok, method="auto")
+    assert auto.found and auto.details["answered_by"] == "search" and auto.details["fallback_reason"] == ""
+    assert ok.robot_arrival_time(auto.s) <= auto.catch_time + 1e-9
+    assert_plan(ok, auto, n=101)
 
 
 def test_assess_rejects_non_scenarios():

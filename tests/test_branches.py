@@ -1,8 +1,9 @@
 """Every IK branch, exact reach and joint-limit edges, joint types, shared state (issue 7).
 
 References: Pinocchio's FK of the returned joint target, dense scans of t_r and t_o over the
-window, and the expected values of the reproduction files in ``tests/data/repro`` (computed
-independently when the defects were filed; see its README).
+window (the search), the independent reference of ``tests/reference.py`` (the model: its own IK,
+representatives, turning rule and timing laws) and the expected values of the reproduction files
+in ``tests/data/repro`` (recomputed with the reference by ``tests/data/make_repro.py``).
 """
 
 from __future__ import annotations
@@ -20,6 +21,9 @@ from intercept import InvalidScenario, Mode, Scenario, Status, plan
 from intercept.exceptions import IKModelMismatch
 from intercept.models import Robot
 from intercept.models.analytic_ik import AnalyticIK, branch_name
+
+from reference import supported
+from reference_checks import assert_plan
 
 REPRO = Path(__file__).resolve().parent / "data" / "repro"
 USER = REPRO / "user-robots"
@@ -44,11 +48,14 @@ def _dense_first_admissible(sc: Scenario, step: float = 2e-4):
     return (float(xs[np.argmax(ok)]) if ok.any() else None), (xs, tr, to)
 
 
-def _check_answer(sc: Scenario, sol, tol: float = 1e-4, step: float = 2e-4) -> None:
+def _check_answer(sc: Scenario, sol, tol: float = 1e-4, step: float = 2e-4, n_ref: int = 101) -> None:
     """A catch lies in the window, its q puts the tool on the belt point (Pinocchio FK, 1e-9 m)
     within the joint limits, it is admissible, and no dense-grid point before it is admissible
-    by more than tol; no catch: no dense-grid point is admissible."""
+    by more than tol; no catch: no dense-grid point is admissible. For a 6R arm the same against
+    the reference's t_r at ``n_ref`` points (:func:`reference_checks.assert_plan`)."""
     first, (xs, tr, to) = _dense_first_admissible(sc, step)
+    if supported(sc):
+        assert_plan(sc, sol, n=n_ref, tol=tol)
     if not sol.found:
         assert first is None, f"{sc.name}: dense scan admissible at {first} but plan says {sol.message}"
         return
@@ -315,7 +322,7 @@ def test_seeded_random_scenarios_match_a_dense_scan_over_every_branch(seed):
             continue
         sol = plan(sc)
         found += sol.found
-        _check_answer(sc, sol, step=5e-4 if sc.timing == "trapezoid" else 2e-3)
+        _check_answer(sc, sol, step=5e-4 if sc.timing == "trapezoid" else 2e-3, n_ref=41)
     assert found >= 1
 
 
@@ -334,6 +341,7 @@ def test_review_cases_against_a_dense_scan(path):
 
     sc = Scenario.from_dict(json.loads(path.read_text()))
     sol = plan(sc)
+    assert_plan(sc, sol, n=101)  # the model: the reference's t_r at 101 points, the answer under it
     lo = max(sc.conveyor.s_min, sc.object_position(sc.t_now))
     xs = np.linspace(lo, sc.conveyor.s_max, 4000)
     tr = sc.robot_arrival_times(xs)

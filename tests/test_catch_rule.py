@@ -1,6 +1,8 @@
 """The velocity-matched catch rule and the grasp hold (issue 10), against independent references:
 a closed-form minimum time of the double integrator to a moving target, Pinocchio's FK
-(finite differences for the tool velocity), dense scans of t_r and of the hold, the NLP."""
+(finite differences for the tool velocity), dense scans of t_r (the search), the reference of
+``tests/reference.py`` (the model: its own IK, J^+ v target state, Ruckig call and hold walk), the
+NLP."""
 
 from __future__ import annotations
 
@@ -8,6 +10,7 @@ import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -15,13 +18,18 @@ import pytest
 
 from intercept import Scenario, plan
 from intercept.exceptions import InvalidInput, InvalidScenario
-from intercept.models.hold import hold_violation, target_velocity
+from intercept.models.hold import target_velocity
 from intercept.models.random_scenarios import random_scenarios
 from intercept.models.scenario import preset_names
 from intercept.models.timing import make_timing
+from intercept.optim import available_solvers
+
+from reference import reference
+from reference_checks import assert_plan
 
 VM = "velocity-matched"
 PRESETS = [n for n in preset_names() if n != "too-fast"]
+NLP_SOLVERS = [s for s in ("fatrop", "ipopt") if s in available_solvers()]  # fatrop is optional
 
 
 def _one_joint_time(d: float, vf: float, v: float, a: float) -> float:
@@ -115,26 +123,23 @@ def _cases(hold: float = 0.0, count: int = 16):
     return out
 
 
-def _dense_first(sc: Scenario, sol, hold: float, n: int = 2001):
-    """The first admissible point of a dense scan (t_r <= t_o, then the hold checked), and the
-    grid spacing."""
+def _dense_first(sc: Scenario, sol, hold: float, n: int = 2001, n_hold: int = 201):
+    """The first admissible point of a dense scan, and the grid spacing. Without a hold: of the
+    library's t_r over ``n`` points (t_r <= t_o: the search's property). With one: of the
+    reference over ``n_hold`` points: a target reaching the point in time whose hold, walked by
+    the reference's own Newton steps with its own J^+ v and tracking acceleration, keeps every
+    limit (the model's property, not the library's hold_violation)."""
     lo, hi = sol.window if sol.window is not None else (sc.conveyor.s_min, sc.conveyor.s_max)
-    xs = np.linspace(lo, hi, n)
-    c1, c2 = sc.object_line
-    ok = xs[sc.robot_arrival_times(xs) <= c1 * xs + c2]
-    am = sc.arrival_model
-    table, _ = am.table()
-    keys = sorted(set(table.durations) | {p.key for p in table.pieces})
-    for x in ok:
-        if hold == 0.0:
-            return float(x), xs[1] - xs[0]
-        x = float(x)
-        for key in keys:  # every curve: a slower one may be the only one whose hold clears
-            arr = am.arrival_on(x, key)
-            jerk = sc.robot.j_max if sc.timing == "ruckig" else None
-            if arr.reachable and arr.time <= c1 * x + c2 and not hold_violation(sc.robot, sc.conveyor, arr.q, x, hold, j_max=jerk):
-                return x, xs[1] - xs[0]
-    return None, xs[1] - xs[0]
+    if hold == 0.0:
+        xs = np.linspace(lo, hi, n)
+        c1, c2 = sc.object_line
+        ok = xs[sc.robot_arrival_times(xs) <= c1 * xs + c2]
+        return (float(ok[0]) if ok.size else None), xs[1] - xs[0]
+    ref = reference(sc)
+    xs = np.linspace(lo, hi, n_hold)
+    ref.scan(xs)
+    first = next((float(x) for x in xs if ref.admissible(float(x))), None)
+    return first, xs[1] - xs[0]
 
 
 @pytest.mark.parametrize("hold", [0.0, 0.2])
@@ -144,6 +149,7 @@ def test_search_finds_the_dense_scans_earliest_catch(hold):
         sol = plan(sc)
         first, step = _dense_first(sc, sol, hold)
         assert sol.found == (first is not None), (name, sol.message)
+        assert_plan(sc, sol, n=61)  # the model: t_r, the target state, the hold under the reference
         if sol.found:
             found += 1
             # never later than the scan's first admissible point; earlier by less than one cell
@@ -160,6 +166,7 @@ def test_ruckig_law_search_matches_the_dense_scan():
         sol = plan(sc)
         first, step = _dense_first(sc, sol, 0.0)
         assert sol.found == (first is not None), name
+        assert_plan(sc, sol, n=61)  # t_r from Ruckig called with the reference's J^+ v and tracking acceleration
         if sol.found:
             assert first - step - 1e-9 <= sol.s <= first + 1e-9, (name, sol.s, first)
 
@@ -213,12 +220,14 @@ def test_trajectory_nlp_agrees_with_the_search(hold):
         if sc.timing != "trapezoid":
             continue
         a = plan(sc)
-        for solver in ("fatrop", "ipopt"):
+        for solver in NLP_SOLVERS:
             b = plan(sc, method="casadi", solver=solver, N=40)
             assert a.found == b.found, (name, solver, a.message, b.message)
             if a.found:
                 assert b.details["formulation"] == "trajectory"
-                assert abs(a.catch_time - b.catch_time) <= 0.01 * a.catch_time, (name, solver)
+                # the trajectory NLP's piecewise-constant accelerations on N = 40 intervals cannot
+                # reproduce the time-optimal profile: up to 1 % of the motion (intercept.verify)
+                assert abs(a.catch_time - b.catch_time) <= 0.01 * (a.catch_time - sc.t_now), (name, solver)
                 both += 1
     assert both >= 8
 
@@ -276,12 +285,23 @@ def test_cli_catch_and_hold(tmp_path):
 
 # ------------------------------------------------------------------ review regressions
 def test_hold_on_island_pieces_plans():
-    # seed 21 #2: pieces wholly between two table nodes (islands), two in one cell
-    sc = _matched(random_scenarios(21, 3)[2], 0.3)
+    # seed 21 #2: the belt is reachable only on pieces wholly between two table nodes (islands,
+    # two in one cell, 2.1 mm long); a hold of 0.02 s (1.3 mm of belt travel) fits on them
+    sc = _matched(random_scenarios(21, 3)[2], 0.02)
+    table, _ = sc.arrival_model.table()
+    islands = [p for p in table.pieces if p.island]
+    assert islands and len(islands) == len(table.pieces)
     sol = plan(sc)
-    first, step = _dense_first(sc, sol, 0.3)
-    assert sol.found == (first is not None)
-    plan(sc, method="casadi", solver="fatrop")  # the NLP's hold windows come from the same pieces
+    assert sol.found, sol.message
+    key = tuple(sol.details["curve_key"])
+    assert any(p.key == key and p.lo_exact - 1e-9 <= sol.s <= p.hi_exact + 1e-9 for p in islands)  # caught on one
+    assert sol.s + sc.conveyor.speed * sc.grasp_hold <= max(p.hi_exact for p in islands if p.key == key)
+    first, step = _dense_first(sc, sol, 0.02, n_hold=401)
+    assert first is not None and first - step - 1e-9 <= sol.s <= first + 1e-9
+    assert_plan(sc, sol, n=401, compare=False)  # the hold walked by the reference is clear
+    for solver in NLP_SOLVERS:  # the NLP's hold windows come from the same pieces
+        b = plan(sc, method="casadi", solver=solver)
+        assert b.found and abs(b.catch_time - sol.catch_time) <= 0.01 * (sol.catch_time - sc.t_now), (solver, b.message)
 
 
 def test_hold_follows_the_representative_a_catch_uses():
@@ -292,6 +312,7 @@ def test_hold_follows_the_representative_a_catch_uses():
     first, step = _dense_first(sc, sol, 0.5)
     assert first is not None and sol.found
     assert first - step - 1e-9 <= sol.s <= first + 1e-9
+    assert_plan(sc, sol, n=101, compare=False)
 
 
 def test_velocity_matched_edges_are_exact():
@@ -327,6 +348,8 @@ def test_ruckig_law_arrives_with_the_tracking_acceleration():
     tr = sol.trajectory(0.0005)
     k = int(np.argmin(np.abs(tr.t - sol.catch_time)))
     jerk = np.abs(tr.qdd[k + 1] - tr.qdd[k - 1]) / (tr.t[k + 1] - tr.t[k - 1])
+    # a difference of sampled accelerations over 1 ms around the catch: an acceleration jump there
+    # would show as ~|qdd| / 1 ms, far above j_max; 5 % covers the jerk's own change over the step
     assert np.all(jerk <= 1.05 * sc.robot.j_max), jerk / sc.robot.j_max
 
 
@@ -334,9 +357,10 @@ def test_nlp_motion_keeps_the_limits_between_its_samples():
     # seed 31 #13: the NLP's motion crossed a joint limit by 3 mrad between two nodes
     sc = _matched(random_scenarios(31, 14)[13])
     a = plan(sc)
-    for solver in ("ipopt", "fatrop"):
+    for solver in NLP_SOLVERS:
         b = plan(sc, method="casadi", solver=solver)
-        assert b.found and abs(b.catch_time - a.catch_time) <= 0.01 * a.catch_time
+        # the trajectory NLP's discretisation: within 1 % of the motion (as above)
+        assert b.found and abs(b.catch_time - a.catch_time) <= 0.01 * (a.catch_time - sc.t_now)
         tr = b.trajectory(0.001)
         r = sc.robot
         assert np.all(tr.q >= r.q_lower - 1e-9) and np.all(tr.q <= r.q_upper + 1e-9)
@@ -369,17 +393,35 @@ def test_at_rest_trajectory_on_random_scenarios(timing):
 def test_second_review_cases():
     # seed 201 #22 (ruckig): target states Ruckig refuses under jerk limits are +inf, not a crash
     sc = _matched(random_scenarios(201, 23)[22], 0.1, "ruckig")
-    plan(sc)
+    assert_plan(sc, plan(sc), n=61)  # the reference's Ruckig refuses the same states (inf there)
     # seed 203 #10: a velocity-matched stretch of ~14 mm between two nodes of the at-rest grid
     sc = _matched(random_scenarios(203, 11)[10])
     sol = plan(sc)
     first, step = _dense_first(sc, sol, 0.0)
     assert sol.found and first - step - 1e-9 <= sol.s <= first + 1e-9
-    # seed 201 #83 (ruckig, hold 0.3): the hold's jerk is checked too
-    sc = _matched(random_scenarios(201, 84)[83], 0.3, "ruckig")
+    assert_plan(sc, sol, n=101)
+
+
+def test_the_holds_jerk_is_checked():
+    """seed 201 #83 (ruckig, hold 0.3): the search's waiting catch has a hold needing 155.5
+    rad/s^3 of joint 3 (limit 150) 4 ms in: the catch is refused (no catch is claimed, the
+    documented rule), and the reference's own hold walk finds the same jerk. With jerk limits 20 %
+    higher the same catch is planned, and its hold's jerk is within those limits."""
+    d = dict(random_scenarios(201, 84)[83], catch=VM, grasp_hold=0.3, timing="ruckig")
+    sc = Scenario.from_dict(d)
     sol = plan(sc)
-    if sol.found:
-        tr = sol.trajectory(0.004)
-        hold = np.nonzero(np.array(tr.phase) == "hold")[0]
-        jerk = np.abs(np.diff(tr.qdd[hold], axis=0)) / np.diff(tr.t[hold])[:, None]
-        assert np.all(jerk <= sc.robot.j_max * (1 + 1e-3))
+    assert not sol.found and "needs jerk" in sol.message and "beyond its limit 150" in sol.message
+    rejected = sol.details["rejected_catch"]
+    assert reference(sc).hold_violation(np.array(rejected["q"]), rejected["s"]).startswith("jerk limit")
+    desc = json.loads((Path(__file__).resolve().parent.parent / "models" / "robots" / "irb120.json").read_text())
+    d["robot"] = {"urdf": "package://intercept/robots/irb120.urdf", "tool_frame": "tool0", "name": "irb120-jerk",
+                  "acceleration_limits": desc["acceleration_limits"], "jerk_limits": [1.2 * j for j in desc["jerk_limits"]]}
+    sc = Scenario.from_dict(d)
+    sol = plan(sc)
+    assert sol.found, sol.message
+    tr = sol.trajectory(0.004)
+    hold = np.nonzero(np.array(tr.phase) == "hold")[0]
+    jerk = np.abs(np.diff(tr.qdd[hold], axis=0)) / np.diff(tr.t[hold])[:, None]
+    assert np.max(jerk / np.array(desc["jerk_limits"])) > 1.0  # the old limits would refuse it
+    assert np.all(jerk <= sc.robot.j_max * (1 + 1e-6))  # the check's relative tolerance
+    assert_plan(sc, sol, n=81)

@@ -15,6 +15,9 @@ import ruckig
 from intercept import Scenario, plan
 from intercept.models.dip import second_order_time, third_order_rest_time
 
+from reference import reference
+from reference_checks import assert_plan
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -137,9 +140,13 @@ def test_a_dip_at_the_start_pose_cusp_is_found(timing):
     sc = Scenario.from_dict({**CUSP, "timing": timing})
     dense = _dense_first(sc)
     sol = plan(sc)
+    assert_plan(sc, sol, n=201)  # the answer under the reference's t_r (its own IK and timing)
     if dense is None:
         assert not sol.found or sol.catch_time <= sc.object_arrival_time(sol.s) + 1e-12
         return
+    # the dense scan's point (on a peak ~1 um wide) is admissible under the reference too
+    ref = reference(sc)
+    assert ref.time(dense[0]) <= ref.object_time(dense[0]) + 1e-9
     assert sol.found, sol.message
     assert sol.catch_time <= dense[1] + 1e-4
 

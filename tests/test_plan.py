@@ -1,4 +1,6 @@
-"""plan(): the earliest catch, checked against dense sampling of t_r and Pinocchio's FK."""
+"""plan(): the earliest catch, checked against dense sampling of t_r, Pinocchio's FK and the
+independent reference of ``tests/reference.py`` (its own IK, representatives, turning rule and
+trapezoid: the model, not only the search)."""
 
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ from intercept import InvalidInput, Mode, PointMode, Scenario, Status, UnknownNa
 from intercept.planner import search_window
 
 from conftest import fresh, preset
+from reference_checks import assert_plan
 
 TOL = 1e-4
 GRID = 2001
@@ -79,6 +82,14 @@ def _check_earliest(sc: Scenario, sol, tol: float = TOL):
     assert sol.catch_time == pytest.approx(max(sol.robot_arrival, sol.object_arrival))
 
 
+def _check_against_the_reference(sc: Scenario, sol, tol: float = TOL, n: int = 101):
+    """:func:`_check_earliest`, and the model under it: the library's t_r equals the reference's
+    at ``n`` points of the searched window, the answer is the reference's earliest admissible
+    point (no point before it admissible by tol), its target's time is the reference's."""
+    _check_earliest(sc, sol, tol)
+    assert_plan(sc, sol, n=n, tol=tol)
+
+
 @pytest.mark.parametrize("method", ["newton", "improved", "bisection"])
 def test_presets_earliest_catch(preset_name, method):
     sc = fresh(preset_name)
@@ -86,7 +97,7 @@ def test_presets_earliest_catch(preset_name, method):
     status, mode = EXPECTED_STATUS[preset_name]
     assert sol.status.value == status
     assert (sol.mode.value if sol.mode else None) == mode
-    _check_earliest(sc, sol)
+    _check_against_the_reference(sc, sol)
 
 
 def test_evaluation_counts_are_a_regression_guard(preset_name):
@@ -176,10 +187,19 @@ def test_seeded_random_scenarios(seed):
         sc = _random_scenario(rng, k)
         sols = [plan(sc.replace(), method=m, tol=TOL) for m in ("improved", "bisection")]
         for sol in sols:
-            _check_earliest(sc, sol)
+            _check_against_the_reference(sc, sol, n=61)
         assert sols[0].status == sols[1].status
         if sols[0].found:
-            assert sols[0].s == pytest.approx(sols[1].s, abs=2e-3)
+            a, b = sols
+            if a.mode is Mode.WAITING and b.mode is Mode.WAITING:
+                assert a.s == pytest.approx(b.s, abs=1e-8)  # the same exact edge (located to 1e-9 m)
+            else:
+                # each meets t_o within TOL, so they lie within 2 TOL / |d(t_o - t_r)/ds| of each other
+                h = 1e-6
+                s0 = min(a.s, b.s)
+                slope = abs((sc.object_arrival_time(s0 + h) - sc.robot_arrival_time(s0 + h))
+                            - (sc.object_arrival_time(s0 - h) - sc.robot_arrival_time(s0 - h))) / (2 * h)
+                assert abs(a.s - b.s) <= 2 * TOL / slope + 1e-9, (a.s, b.s, slope)
 
 
 def test_waiting_mode_at_window_start():
