@@ -22,6 +22,7 @@ Policies (``rule`` = how the catch point of the chosen object is picked):
 
 from __future__ import annotations
 
+import gc
 import time
 from collections import OrderedDict
 
@@ -47,10 +48,12 @@ _RULE = {"fifo": "earliest", "spt": "earliest", "cycle": "cycle", "optimal": "cy
 
 class ModelCache:
     """The pick models of one cell (scenario) per start state and object class, least recently
-    used dropped beyond ``size``; share one between runs on the same scenario (e.g. every
-    policy on the same arrivals) so each class is built once."""
+    used dropped beyond ``size`` (each holds its arrival model's caches: many thousands alive
+    make Python's garbage collection pause for tenths of a second); share one between runs on
+    the same scenario (e.g. every policy on the same arrivals) so each class is built once while
+    it is kept."""
 
-    def __init__(self, scenario: Scenario, size: int = 4096, step: float = GRID_STEP):
+    def __init__(self, scenario: Scenario, size: int = 256, step: float = GRID_STEP):
         self.scenario = scenario
         self.size, self.step = int(size), float(step)
         self._models: OrderedDict = OrderedDict()
@@ -164,16 +167,32 @@ def simulate(scenario: Scenario, objects, policy: str = "cycle", horizon: int = 
                 o = objs[k]
                 live.append(_Live(k, o, o.t_detect - o.s_detect * c1, cache.get("place", o)))
                 p += 1
-            t_dec = time.thread_time()
-            models = [cache.get(start, it.obj) if start == "initial" else it.place for it in live]
-            keep = []
-            for it, m in zip(live, models):
-                if m.latest_start(it.c2) >= t:
-                    keep.append((it, m))
-                else:
-                    records[it.k] = _lost(it.obj, ids[it.k], t, scenario)
-                    bar.step()
-            live = [it for it, _ in keep]
+            gc_on = gc.isenabled()  # no collection inside a decision (a controller's real-time rule)
+            gc.disable()
+            try:
+                t_dec = time.thread_time()
+                models = [cache.get(start, it.obj) if start == "initial" else it.place for it in live]
+                keep = []
+                for it, m in zip(live, models):
+                    if m.latest_start(it.c2) >= t:
+                        keep.append((it, m))
+                    else:
+                        records[it.k] = _lost(it.obj, ids[it.k], t, scenario)
+                        bar.step()
+                live = [it for it, _ in keep]
+                if keep:
+                    it, m = _choose(policy, keep, t, horizon, start, cache)
+                    rule = _RULE[policy]
+                    row = m.best_row(it.c2, t, rule)
+                    point = m.refine(row, it.c2, t, rule)
+                    done = check_pick(m, point, it.c2, t, scenario, law)
+                    if done is None and point.s != float(m.s[row]):
+                        point = m.point(row)  # the refined catch failed its check: the node's
+                        done = check_pick(m, point, it.c2, t, scenario, law)
+                    decisions.append(time.thread_time() - t_dec)
+            finally:
+                if gc_on:
+                    gc.enable()
             if not keep:
                 if start == "initial":
                     home_d = float(law.duration(scenario.q0, place, scenario.v0))
@@ -184,16 +203,6 @@ def simulate(scenario: Scenario, objects, policy: str = "cycle", horizon: int = 
                 if p < len(order):
                     t = max(t, objs[order[p]].t_detect)
                 continue
-            choice = _choose(policy, keep, t, horizon, start, cache)
-            it, m = choice
-            rule = _RULE[policy]
-            row = m.best_row(it.c2, t, rule)
-            point = m.refine(row, it.c2, t, rule)
-            done = check_pick(m, point, it.c2, t, scenario, law)
-            if done is None and point.s != float(m.s[row]):
-                point = m.point(row)  # the refined catch failed its check: the node's
-                done = check_pick(m, point, it.c2, t, scenario, law)
-            decisions.append(time.thread_time() - t_dec)
             if done is None:
                 m.drop(row)  # the check refused the grid's catch: never offered again
                 rejected += 1

@@ -87,7 +87,8 @@ class StreamResult:
             max, mean, n``: the CPU time of the computation at each decision, on the thread that
             made it (what a dedicated core would take, unaffected by other processes), the exact
             checks included, the pick models' building not: ``model_time_ms``, ``models_built``),
-            ``rejected_by_check`` (grid catches the exact check refused).
+            ``rejected_by_check`` (grid catches the exact check refused). The garbage collector is
+            paused during each decision (as a real-time controller would schedule it).
         scenario: the cell.
     """
 
