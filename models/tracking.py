@@ -107,17 +107,17 @@ def hold_path(scenario, q, label: int, s: float, hold: float, j_max=None, tol: f
         return "", (tau, Q, QD, QDD)
     Qs, L, own = scenario.ik.solve_flat(s + conv.speed * tau[1:])
     rev = np.asarray(robot.revolute, dtype=bool)
-    Q = np.empty((tau.size, robot.nq))
-    Q[0] = q
-    pick = {}
-    for row, lab, o in zip(Qs, L.tolist(), own.tolist()):
-        if lab == label:
-            pick.setdefault(o, row)
-    for k in range(1, tau.size):
-        raw = pick.get(k - 1)
-        if raw is None:
-            return f"the arm cannot follow the belt past s = {s + conv.speed * tau[k - 1]:.6g} m (configuration lost)", None
-        Q[k] = _continued(raw, Q[k - 1], rev)
+    sel = np.nonzero(L == label)[0]
+    owners, first = np.unique(own[sel], return_index=True)  # per sample, the configuration's solution
+    present = np.zeros(tau.size - 1, dtype=bool)
+    present[owners] = True
+    if not present.all():
+        k = int(np.argmin(present))
+        return f"the arm cannot follow the belt past s = {s + conv.speed * tau[k]:.6g} m (configuration lost)", None
+    R = np.vstack([q, Qs[sel[first]]])
+    steps = np.diff(R, axis=0)  # each step's 2*pi multiple taken off: the representative continued from q
+    steps = np.where(rev, steps - TWO_PI * np.round(steps / TWO_PI), steps)
+    Q = np.vstack([q, q + np.cumsum(steps, axis=0)])
     QD, QDD = tracking_states(robot, conv, Q)
     lo, hi, names = robot.q_lower, robot.q_upper, robot.joint_names
     finite = np.all(np.isfinite(QD), axis=1) & np.all(np.isfinite(QDD), axis=1)
@@ -154,48 +154,6 @@ def hold_path(scenario, q, label: int, s: float, hold: float, j_max=None, tol: f
             what = f"joint {names[j]!r} needs jerk {J3[k - 1, j]:.6g} beyond its limit {float(np.asarray(j_max)[j]):.6g}"
         return f"{what}, {tau[k]:.4g} s into the hold (s = {x:.6g} m)", None
     return "", (tau, Q, QD, QDD)
-    Qs, L, own = scenario.ik.solve_flat(s + conv.speed * tau[1:])
-    rev = np.asarray(robot.revolute, dtype=bool)
-    Q = np.empty((tau.size, robot.nq))
-    Q[0] = q
-    pick = {}
-    for row, lab, o in zip(Qs, L.tolist(), own.tolist()):
-        if lab == label:
-            pick.setdefault(o, row)
-    for k in range(1, tau.size):
-        raw = pick.get(k - 1)
-        if raw is None:
-            return f"the arm cannot follow the belt past s = {s + conv.speed * tau[k - 1]:.6g} m (configuration lost)", None
-        Q[k] = _continued(raw, Q[k - 1], rev)
-    QD, QDD = tracking_states(robot, conv, Q)
-    for k in range(tau.size):
-        x = s + conv.speed * tau[k]
-        if not (np.all(np.isfinite(QD[k])) and np.all(np.isfinite(QDD[k]))):
-            return f"singular configuration at s = {x:.6g} m", None
-        if k and float(np.max(np.abs(Q[k] - Q[k - 1]))) > max(
-                1e-3, 10.0 * (tau[k] - tau[k - 1]) * float(np.max(np.abs(QD[k - 1])))) + 1e-6:
-            return f"the joint path jumps near s = {x:.6g} m (a singularity)", None
-    lo, hi, names = robot.q_lower, robot.q_upper, robot.joint_names
-    for k in range(tau.size):
-        bad = np.nonzero((Q[k] < lo - tol) | (Q[k] > hi + tol))[0]
-        what = None
-        if bad.size:
-            j = int(bad[0])
-            what = f"joint {names[j]!r} leaves its limits [{lo[j]:.6g}, {hi[j]:.6g}] at {Q[k, j]:.6g}"
-        for name, value, limit in (("velocity", QD[k], robot.v_max), ("acceleration", QDD[k], robot.a_max)):
-            over = np.nonzero(np.abs(value) > limit * (1 + tol))[0]
-            if what is None and over.size:
-                j = int(over[0])
-                what = f"joint {names[j]!r} needs {name} {value[j]:.6g} beyond its limit {limit[j]:.6g}"
-        if what is None and j_max is not None and k > 0:
-            jerk = np.abs(QDD[k] - QDD[k - 1]) / (tau[k] - tau[k - 1])
-            over = np.nonzero(jerk > np.asarray(j_max) * (1 + tol))[0]
-            if over.size:
-                j = int(over[0])
-                what = f"joint {names[j]!r} needs jerk {jerk[j]:.6g} beyond its limit {float(np.asarray(j_max)[j]):.6g}"
-        if what is not None:
-            return f"{what}, {tau[k]:.4g} s into the hold (s = {s + conv.speed * tau[k]:.6g} m)", None
-    return "", (tau, Q, QD, QDD)
 
 
 def hold_end_states(scenario, T: np.ndarray, labels: np.ndarray, xs: np.ndarray, xs_end: np.ndarray,
@@ -223,28 +181,37 @@ def hold_end_states(scenario, T: np.ndarray, labels: np.ndarray, xs: np.ndarray,
     Q, L, own = scenario.ik.solve_flat(pts)
     rev = np.asarray(robot.revolute, dtype=bool)
     lo, hi, vmax, amax = robot.q_lower, robot.q_upper, robot.v_max, robot.a_max
-    by_point: dict = {}
-    for q, lab, o in zip(Q, L.tolist(), own.tolist()):
-        by_point.setdefault((o, lab), q)
-    paths, rows = [], []
-    for r, i in enumerate(inside.tolist()):
-        q_prev = np.asarray(T[i], dtype=float)
-        label = int(labels[i])
-        path = [q_prev]
-        for k in range(m):
-            raw = by_point.get((r * m + k, label))
-            if raw is None:
-                break
-            q = _continued(raw, q_prev, rev)
-            if float(np.max(np.abs(q - q_prev))) > 0.5 * math.pi or np.any(q < lo - 1e-9) or np.any(q > hi + 1e-9):
-                break
-            path.append(q)
-            q_prev = q
-        if len(path) == m + 1:
-            paths.append(np.array(path if check_start else path[1:]))
-            rows.append(i)
-    if not rows:
+    # per (point, label) the first solution's row of Q; per catch and step the row its path takes
+    first: dict = {}
+    for r, key in enumerate(zip(own.tolist(), L.tolist())):
+        first.setdefault(key, r)
+    rows_in = inside.tolist()
+    lab_in = [int(labels[i]) for i in rows_in]
+    idx = np.array([[first.get((r * m + k, lab), -1) for k in range(m)] for r, lab in enumerate(lab_in)],
+                   dtype=int).reshape(len(rows_in), m)
+    alive = np.all(idx >= 0, axis=1)
+    P = np.empty((len(rows_in), m + 1, robot.nq))
+    P[:, 0] = np.asarray(T, dtype=float)[inside]
+    for k in range(m):
+        raw = Q[np.maximum(idx[:, k], 0)] if len(Q) else np.zeros((len(rows_in), robot.nq))
+        P[:, k + 1] = np.where(rev, raw + TWO_PI * np.round((P[:, k] - raw) / TWO_PI), raw)
+    with np.errstate(invalid="ignore"):
+        steps = np.max(np.abs(np.diff(P, axis=1)), axis=2)  # (rows, m)
+        alive &= np.all(steps <= 0.5 * math.pi, axis=1)
+        alive &= np.all((P[:, 1:] >= lo - 1e-9) & (P[:, 1:] <= hi + 1e-9), axis=(1, 2))
+    keep = np.nonzero(alive)[0]
+    if not len(keep):
         return out, int(len(pts))
+    first_k = 0 if check_start else 1
+    paths = P[keep, first_k:]
+    QD, QDD = tracking_states(robot, conv, paths.reshape(-1, robot.nq))
+    with np.errstate(invalid="ignore"):
+        ok = (np.all(np.abs(QD) <= vmax, axis=1) & np.all(np.abs(QDD) <= amax, axis=1)).reshape(len(keep), -1)
+    QD = QD.reshape(len(keep), -1, robot.nq)
+    for j, (r, good) in enumerate(zip(keep.tolist(), ok.all(axis=1).tolist())):
+        if good:
+            out[rows_in[r]] = (P[r, -1].copy(), QD[j, -1].copy())
+    return out, int(len(pts))
     QD, QDD = tracking_states(robot, conv, np.concatenate(paths))
     ok = np.all(np.abs(QD) <= vmax, axis=1) & np.all(np.abs(QDD) <= amax, axis=1)  # NaN: not ok
     at = 0
