@@ -84,6 +84,12 @@ class PoseIK:
         pin.framesForwardKinematics(model, data, q0)
         tool = pin.SE3(data.oMf[fid])
         self.base_axis, self.base_point = w[0], p[0]
+        # an upper bound of the tool's distance from the first joint's origin: the chain's links
+        # (joint origin to joint origin, then to the tool) laid end to end
+        pin.forwardKinematics(model, data, q0)
+        origins = [data.oMi[j].translation.copy() for j in range(1, model.njoints)] + [tool.translation]
+        self.origin1 = origins[0]
+        self.max_reach = float(sum(np.linalg.norm(b - a) for a, b in zip(origins, origins[1:])))
         pw = _nearest_on_line(p[5], w[5], p[4], w[4])  # the wrist point: on axis 6, nearest axis 5
         self.pw_tool = tool.rotation.T @ (pw - tool.translation)
         grid = np.linspace(-math.pi, math.pi, 721)
@@ -254,6 +260,8 @@ class PoseIK:
         iterations: neighbours' solutions), then, while fewer than ``max_solutions`` are known
         and ``flip`` is set, from the branch flips of every solution found and from ``n_random``
         random configurations."""
+        if float(np.linalg.norm(target.translation - self.origin1)) > self.max_reach + 1e-9:
+            return []  # beyond the chain's length: no solution
         pw = target.rotation @ self.pw_tool + target.translation - self.base_point
         self._wrist_azimuth = math.atan2(pw[1], pw[0])  # the shoulder flip's mirror (vertical base axis)
         found: list = []

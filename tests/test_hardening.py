@@ -17,6 +17,8 @@ from intercept.exceptions import InterceptError, InvalidScenario, ScenarioFileEr
 from intercept.models import Robot
 from intercept.models.timing import trapezoid_time
 
+from reference import Reference, RefRobot
+
 REPRO = Path(__file__).resolve().parent / "data" / "repro"
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -260,7 +262,13 @@ def _set(d, path, value):
 
 
 def _check_solution(sc: Scenario, sol) -> None:
+    ref = Reference.of(sc)
     if not sol.found:
+        # no catch: none at 7 points of the searched window under the reference's t_r either
+        w = ref.window()
+        if w is not None and math.isfinite(w[1] - w[0]):
+            for x in np.linspace(w[0], w[1], 7).tolist():
+                assert not ref.time(x) <= ref.object_time(x), f"admissible at s = {x} under the reference: {sol.message}"
         return
     c = sc.conveyor
     for v in (sol.s, sol.catch_time, sol.robot_arrival, sol.object_arrival):
@@ -269,6 +277,51 @@ def _check_solution(sc: Scenario, sol) -> None:
     assert sol.s >= sc.object_position(sc.t_now) - 1e-9  # ahead of the object
     assert sol.robot_arrival <= sol.object_arrival + 1e-4
     np.testing.assert_allclose(sc.robot.tool_position(sol.q), c.grasp_position(sol.s), atol=1e-6 * max(1.0, abs(sol.s)))
+    # under the reference (its grasp pose from the file's numbers, its closed-form trapezoid)
+    np.testing.assert_allclose(sc.robot.tool_position(sol.q), ref.pose(sol.s).translation, atol=1e-6 * max(1.0, abs(sol.s)))
+    assert ref.t_now + ref.duration(sol.q) == pytest.approx(sol.robot_arrival, abs=1e-8)
+
+
+_LIMITS = RefRobot.shipped("ur5")  # the URDF's joint limits, read by Pinocchio
+
+
+def _valid(d: dict) -> bool:
+    """Is the scenario dict valid by the documented bounds (the Conveyor and ConveyedObject
+    docstrings' ranges, read as the public constants of intercept.models.conveyor): numbers that
+    are not booleans, finite, clock times within T_LIMIT, the detection within X_LIMIT, the origin
+    and the window within CELL_LIMIT and at least MIN_WINDOW wide, the grasp height within
+    HEIGHT_LIMIT, the yaw within GRASP_YAW_LIMIT, the speed in [SPEED_MIN, BELT_SPEED_MAX], a
+    horizontal non-zero direction, q0 within the URDF's limits? Written from the bounds, not
+    from the code that checks them."""
+    from intercept.models import conveyor as K
+
+    def real(v, bound):
+        if isinstance(v, bool):
+            return False
+        try:
+            x = float(v)
+        except OverflowError:
+            return False
+        return math.isfinite(x) and abs(x) <= bound
+
+    c, o = d["conveyor"], d["object"]
+    if not (real(d["t_now"], K.T_LIMIT) and real(o["t_detect"], K.T_LIMIT) and real(o["s_detect"], K.X_LIMIT)):
+        return False
+    if not (real(c["grasp_height"], K.HEIGHT_LIMIT) and real(c["grasp_yaw"], K.GRASP_YAW_LIMIT)
+            and real(c["speed"], K.BELT_SPEED_MAX) and float(c["speed"]) >= K.SPEED_MIN):
+        return False
+    if not all(real(x, K.CELL_LIMIT) for x in c["origin"]) or not all(real(x, K.CELL_LIMIT) for x in c["window"]):
+        return False
+    if not float(c["window"][1]) - float(c["window"][0]) >= K.MIN_WINDOW:
+        return False
+    if not all(real(x, math.inf) for x in c["direction"]):
+        return False
+    dvec = np.array([float(x) for x in c["direction"]])
+    scale = float(np.max(np.abs(dvec)))
+    if scale == 0.0 or abs(dvec[2] / scale) / float(np.linalg.norm(dvec / scale)) > 1e-6:
+        return False
+    q0 = d["q0"]
+    return all(real(x, math.inf) and _LIMITS.lo[j] - 1e-12 <= float(x) <= _LIMITS.hi[j] + 1e-12 for j, x in enumerate(q0))
 
 
 # 2000 examples in the suite; a release check runs more: INTERCEPT_PROPERTY_EXAMPLES=50000 pytest -k property
@@ -283,10 +336,11 @@ def test_property_scenario_numbers_and_public_functions(base, changes, s, method
     d = json.loads(json.dumps(BASE[base]))
     for path, value in changes:
         _set(d, path, value)
-    try:
-        sc = Scenario.from_dict(d)
-    except InterceptError:
-        return  # refused with a typed error naming the value: fine
+    if not _valid(d):
+        with pytest.raises(InterceptError):  # refused with a typed error naming the value
+            Scenario.from_dict(d)
+        return
+    sc = Scenario.from_dict(d)  # valid by construction: never refused
     sol = plan(sc, method=method)
     _check_solution(sc, sol)
     try:

@@ -178,3 +178,60 @@ def test_velocity_matched_plans_with_a_hold_against_the_references_hold(timing):
         assert_plan(sc, sol, n=61, compare=False)
         found += sol.found
     assert found >= 2
+
+
+# ---------------------------------------------------------------------------------- what the reference found
+# Real defects of the planner found by the reference (not fixed here: they are the planner's owners'),
+# kept as strict expected failures so that a fix shows.
+
+MISSED_STRETCH = {  # random 910, rule velocity-matched/trapezoid, #5 (the object late): found by assert_plan
+    "name": "random-9102-5", "robot": "irb120",
+    "q0": [0.5465541166815964, -0.9622658259407263, 0.3665110983586355, -2.1690839554204624, 1.5962952606451997,
+           6.183185307179587],
+    "t_now": 0.3910169940298934,
+    "conveyor": {"origin": [0.23098634131105658, -0.1341473818298249, 0.3547204489502918],
+                 "direction": [-0.260653368245365, -0.965432453164045, 0.0], "speed": 1.224246503941858,
+                 "window": [-0.5171690510712396, 0.13919654242225], "grasp_height": 0.1552668420128307,
+                 "grasp_yaw": 2.440309974927438},
+    "object": {"s_detect": -3.437979936269775, "t_detect": 0.0},
+    "swivel": "any", "branch": "any", "timing": "trapezoid", "catch": "velocity-matched", "grasp_hold": 0.0}
+
+
+@pytest.mark.xfail(strict=True, reason="velocity-matched: a 7.2 mm stretch of curve (front/up/noflip, ccw) lying "
+                   "between two 1 cm table nodes has no piece, so the catch waits 7 mm later at the next piece's edge")
+def test_a_velocity_matched_stretch_between_two_table_nodes_is_caught():
+    sc = Scenario.from_dict(MISSED_STRETCH)
+    ref = reference(sc)
+    assert ref.admissible(-0.3475) and not ref.admissible(-0.3478)  # the earliest catch: near -0.34762 m
+    assert sc.robot_arrival_time(-0.3475) <= sc.object_arrival_time(-0.3475)  # the library's own t_r agrees
+    sol = plan(sc)
+    assert sol.found and sol.s <= -0.3476 + 1e-4, sol.s  # the planner answers -0.340424
+
+
+LATE_HOLD = {  # random 901, rule velocity-matched/ruckig, #7, hold 0.2 s (the object late)
+    "name": "random-9013-7", "robot": "irb120",
+    "q0": [-2.8697932657906438, 0.1873663122286069, 0.5443500930841219, 2.7825268031909274, 1.9289235856477087,
+           -6.2731853071795864],
+    "t_now": 0.06708389661981734,
+    "conveyor": {"origin": [-0.21452116490883447, 0.00959565616408714, -0.034976947775366946],
+                 "direction": [-0.1358598696518817, 0.9907280635059116, 0.0], "speed": 0.5452903525823289,
+                 "window": [-0.23330687193734556, 0.9176727424207901], "grasp_height": 0.030720844554677607,
+                 "grasp_yaw": 1.3251673816511276},
+    "object": {"s_detect": -1.0735953866925199, "t_detect": 0.0},
+    "swivel": "ccw", "branch": "start", "timing": "ruckig", "catch": "velocity-matched", "grasp_hold": 0.2}
+
+
+@pytest.mark.xfail(strict=True, reason="velocity-matched under jerk limits with a hold: the catches between a "
+                   "piece's exact left edge (0.212222 m) and its first table node (0.213194 m) are not offered, "
+                   "though their hold is clear (the library's hold_violation and the reference agree)")
+def test_a_hold_from_the_exact_edge_of_a_piece_is_caught():
+    from intercept.models.hold import hold_violation
+
+    sc = Scenario.from_dict(LATE_HOLD)
+    ref = reference(sc)
+    arr = sc.robot_arrival(0.2125)
+    assert arr.reachable and arr.time <= sc.object_arrival_time(0.2125)
+    assert not hold_violation(sc.robot, sc.conveyor, arr.q, 0.2125, 0.2, j_max=sc.robot.j_max)
+    assert ref.admissible(0.2125)
+    sol = plan(sc)
+    assert sol.found and sol.s <= 0.21223, sol.s  # the planner answers 0.213194 (the first node)
