@@ -262,3 +262,34 @@ def test_periodic_stream_and_release_time_set_the_pace():
     assert all(r["release_end"] - r["carry_end"] == pytest.approx(0.2) for r in picks)
     period = 1.2 / sc.conveyor.speed
     assert run.summary["picks_per_min"] == pytest.approx(60.0 / period, rel=0.2)
+
+
+def test_the_first_approach_starts_from_the_scenarios_state_and_later_ones_from_the_place():
+    """Objects seen at t_now: the first approach leaves from (q0, at rest) at t_now, the next
+    ones from the place; the first approach's and every carry's times are the closed-form
+    trapezoids; the whole run is continuous (no jump between the first state and the place)."""
+    sc = cell("ur5")
+    objs = [ConveyedObject(-0.6, 0.0, 0.05, 0.1, "a"), ConveyedObject(-0.9, 0.0, -0.05, 0.0, "b"),
+            ConveyedObject(-1.4, 0.2, 0.0, -0.2, "c")]
+    run = simulate(sc, objs, policy="optimal")
+    picks = run.picks
+    assert run.home is None and [p["approach_from"] for p in picks] == ["start"] + ["place"] * (len(picks) - 1)
+    assert len(picks) >= 2 and picks[0]["approach_start"] == sc.t_now
+    robot = sc.robot
+    d0 = _trapezoid(np.asarray(picks[0]["q"]) - sc.q0, robot.v_max, robot.a_max)
+    assert picks[0]["approach_time"] == pytest.approx(d0, abs=1e-9)
+    tr = run.trajectory(0.004)
+    h = np.diff(tr.t)[:, None]
+    assert np.all(np.abs(np.diff(tr.q, axis=0)) <= robot.v_max * h * (1 + 1e-6) + 1e-9)
+    assert np.max(np.abs(tr.q[0] - sc.q0)) == 0.0
+
+
+def test_a_first_state_away_from_the_place_with_nothing_to_catch_goes_home():
+    sc = cell("ur5")
+    run = simulate(sc, [ConveyedObject(-0.6, 2.0, id="late")], policy="fifo")
+    assert run.home is not None and run.home[0] == sc.t_now
+    d = _trapezoid(np.asarray(sc.place) - sc.q0, sc.robot.v_max, sc.robot.a_max)
+    assert run.home[1] - run.home[0] == pytest.approx(d, abs=1e-9)
+    assert run.records[0]["approach_from"] == "place" and run.records[0]["approach_start"] >= run.home[1]
+    tr = run.trajectory(0.01)
+    assert "home" in tr.phase and np.max(np.abs(tr.q[-1] - sc.place)) < 1e-12
