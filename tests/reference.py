@@ -592,3 +592,30 @@ def supported(sc) -> bool:
         model = _ROBOT_CACHE[key]
     kinds = [model.joints[j].shortname() for j in range(1, model.njoints)]
     return model.nq == model.nv == 6 and all(k.startswith("JointModelR") and "Unbounded" not in k for k in kinds)
+
+
+def earliest_catch(ref: Reference, n: int = 401, xtol: float = 1e-10):
+    """``(s, catch_time, t_r(s))`` of the first admissible belt point of the searched window
+    (``n`` points scanned, the first admissible cell bisected on admissibility to ``xtol`` [m]:
+    a crossing t_r = t_o, an edge where t_r becomes finite, or the window's start), or None."""
+    w = ref.window()
+    if w is None:
+        return None
+    xs = np.linspace(w[0], w[1], n)
+    ref.scan(xs)
+    k = next((i for i, x in enumerate(xs.tolist()) if ref.admissible(x)), None)
+    if k is None:
+        return None
+    if k == 0:
+        s = float(xs[0])
+    else:
+        a, b = float(xs[k - 1]), float(xs[k])
+        while b - a > xtol:
+            m = 0.5 * (a + b)
+            if ref.admissible(m):
+                b = m
+            else:
+                a = m
+        s = b
+    t_r = ref.time(s)
+    return s, max(t_r, ref.object_time(s)), t_r

@@ -126,12 +126,13 @@ def test_branch_names():
 
 # ---------------------------------------------------------------- reproductions
 def test_reach_edge_is_exact():
-    """d1: reachable from s = -0.447195 (t_r 0.6978 s), catch 1.528 s, waiting at that edge."""
+    """d1: reachable from s = -0.447195 (t_r 0.697840 s), catch 1.528049 s, waiting at that edge
+    (tests/data/make_repro.py)."""
     sc = Scenario.from_file(REPRO / "d1-reach-edge.json")
     sol = plan(sc)
     assert sol.found and sol.mode is Mode.WAITING
-    assert sol.s == pytest.approx(-0.447195, abs=1e-6) and sol.catch_time == pytest.approx(1.528, abs=1e-3)
-    assert sol.robot_arrival == pytest.approx(0.6978, abs=1e-4)
+    assert sol.s == pytest.approx(-0.4471951295, abs=1e-8) and sol.catch_time == pytest.approx(1.5280487055, abs=1e-7)
+    assert sol.robot_arrival == pytest.approx(0.69784016, abs=1e-5)  # its curve's time at the edge (a fold: ~sqrt)
     # The edge to 1e-9 m: on the curve at s, off it 2e-9 m before.
     key = tuple(sc.arrival_model.arrival(sol.s).key)
     assert sc.arrival_model.arrival_on(sol.s, key).reachable
@@ -153,20 +154,22 @@ def test_joint_limit_edge_catch():
     sc = Scenario.from_file(REPRO / "d3-nlp-joint-limit-edge.json")
     sol = plan(sc)
     assert sol.found and sol.mode is Mode.WAITING
-    assert sol.s == pytest.approx(-0.370212, abs=1e-6) and sol.catch_time == pytest.approx(0.765961, abs=1e-5)
+    assert sol.s == pytest.approx(-0.3702118826, abs=1e-8) and sol.catch_time == pytest.approx(0.7659603914, abs=1e-7)
     assert sol.q[5] == pytest.approx(2 * math.pi, abs=1e-6)
     _check_answer(sc, sol)
 
 
 def test_sub_node_island_is_found():
     """d5: the base may turn ccw by only 1 mrad before its limit: the belt is reachable only on
-    [-0.553187, -0.552658] m, between two table nodes. The catch waits at its start."""
+    [-0.553188, -0.552658] m, between two table nodes. The catch waits at its start (numbers of
+    tests/data/make_repro.py: the reference's island edge, to 1e-10 m)."""
     sc = Scenario.from_file(REPRO / "d5-sub-node-island.json")
     table, _ = sc.arrival_model.table()
     nodes = table.s
     sol = plan(sc)
     assert sol.found and sol.mode is Mode.WAITING
-    assert sol.s == pytest.approx(-0.553187, abs=2e-6) and sol.catch_time == pytest.approx(1.628445, abs=2e-5)
+    # waiting at an exact edge (located to 1e-9 m): the reference's edge to 1e-8 m, the object there then
+    assert sol.s == pytest.approx(-0.5531883051, abs=1e-8) and sol.catch_time == pytest.approx(1.6284350542, abs=1e-7)
     assert not np.any((nodes > -0.5532) & (nodes < -0.5526)), "no table node lies on the island"
     _check_answer(sc, sol, step=2e-6)
     assert plan(sc, method="auto").s == sol.s

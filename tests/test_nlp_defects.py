@@ -46,10 +46,11 @@ def _own_check(sc: Scenario, T: float, s: float, q: np.ndarray) -> float:
 @pytest.mark.parametrize("warm_start", ["search", "cold"])
 def test_d1_target_more_than_pi_away_near_a_limit(solver, warm_start):
     # wrist 3 starts at 6.2 rad (limit 2 pi): on the start branch the only target within the
-    # limits is 6.07 rad away; the search catches at s = 0.058362 m, t = 2.194544 s.
+    # limits is 6.07 rad away; the catch is at s = 0.058364 m, t = 2.194545 s (tests/data/make_repro.py;
+    # the search within its tol band: |t_o - t_r| <= 1e-4 s is ~1e-5 m here)
     sc = Scenario.from_file(REPRO / "d2-nlp-bounds-near-limit.json").replace(branch="start")
     ref = plan(sc)
-    assert ref.found and abs(ref.s - 0.058362) < 1e-5 and abs(ref.catch_time - 2.194544) < 1e-5
+    assert ref.found and abs(ref.s - 0.0583635) < 1e-5 and abs(ref.catch_time - 2.1945451) < 1e-5
     sol = plan(sc, method="casadi", solver=solver, warm_start=warm_start)
     assert sol.found, sol.message
     assert abs(sol.catch_time - ref.catch_time) < 1e-3
@@ -59,11 +60,11 @@ def test_d1_target_more_than_pi_away_near_a_limit(solver, warm_start):
 
 @pytest.mark.parametrize("solver", SOLVERS + ["sqp-osqp"])
 def test_d2_catch_on_a_joint_limit_edge(solver):
-    # waiting catch at s = -0.370212, t = 0.765961 with wrist 3 on its limit 2 pi
+    # waiting catch at s = -0.370212, t = 0.765960 with wrist 3 on its limit 2 pi (make_repro.py)
     sc = Scenario.from_file(REPRO / "d3-nlp-joint-limit-edge.json")
     sol = plan(sc, method="casadi", solver=solver)
     assert sol.found, sol.message
-    assert abs(sol.s + 0.370212) < 1e-5 and abs(sol.catch_time - 0.765961) < 1e-5
+    assert abs(sol.s + 0.3702119) < 1e-5 and abs(sol.catch_time - 0.7659604) < 1e-5
     assert sol.mode.value == "waiting"
     assert sol.q[5] == pytest.approx(2 * np.pi, abs=1e-6) and sol.q[5] <= sc.robot.q_upper[5]
     t_r = _own_check(sc, sol.catch_time, sol.s, np.array(sol.q))
@@ -217,7 +218,11 @@ def test_the_nlp_is_built_once_and_reused_across_objects_and_reloads(formulation
         nxt = sc.replace(obj=ConveyedObject(sc.obj.s_detect + ds, sc.obj.t_detect))
         res = solve_rendezvous(nxt, formulation=formulation)
         assert res.success and not res.details["built"]
-        assert abs(res.catch_time - plan(nxt).catch_time) < (1e-3 if formulation == "endpoint" else 0.02)
+        ref = plan(nxt)
+        # the endpoint NLP is exact: within the search's tol (1e-4 s on |t_o - t_r|); the
+        # trajectory NLP's piecewise-constant accelerations: within 1 % of the motion (intercept.verify)
+        bound = 1e-4 if formulation == "endpoint" else 0.01 * (ref.catch_time - nxt.t_now)
+        assert abs(res.catch_time - ref.catch_time) < bound
     again = solve_rendezvous(Scenario.preset("rear-center"), formulation=formulation)  # same robot, reloaded
     assert again.success and not again.details["built"]
     other = solve_rendezvous(Scenario.from_file(REPRO.parent.parent.parent / "examples" / "irb120-belt.json"), formulation=formulation)

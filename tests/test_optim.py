@@ -20,6 +20,8 @@ from intercept.exceptions import InvalidInput, SolverNotFound, UnknownName
 from intercept.models.robot import Robot
 from intercept.optim import NLPResult, NLPStatus, available_solvers, solve_rendezvous
 
+from reference import Reference, earliest_catch
+
 PRESETS = ["front-begin", "front-center", "front-end", "rear-center-cw", "rear-center-ccw"]
 SOLVERS = ["ipopt", "sqp-osqp"]
 T_TOL = 1e-3  # [s], endpoint NLP vs search
@@ -197,7 +199,16 @@ def test_swivel_direction_constraint_acts(formulation):
     ccw = nlp("rear-center-ccw", formulation, "ipopt")
     assert cw.success and ccw.success
     assert cw.swivel == "cw" and ccw.swivel == "ccw"
-    assert abs(cw.s - (-0.195)) < 0.01 and abs(ccw.s - (-0.055)) < 0.01
+    # the earliest catch of each direction from the reference (tests/reference.py: its own IK,
+    # turning rule and trapezoid); the endpoint NLP is exact (to its solver's tolerance, ~1e-9),
+    # the trajectory NLP within 1 % of the motion (its piecewise-constant accelerations)
+    for got, name in ((cw, "rear-center-cw"), (ccw, "rear-center-ccw")):
+        s_ref, T_ref, _ = earliest_catch(Reference.of(scenario(name)))
+        motion = T_ref - scenario(name).t_now
+        if formulation == "endpoint":
+            assert abs(got.s - s_ref) < 1e-6 and abs(got.catch_time - T_ref) < 1e-6, (name, got.s, s_ref)
+        else:
+            assert abs(got.catch_time - T_ref) < 0.01 * motion and abs(got.s - s_ref) < 0.01 * motion * scenario(name).conveyor.speed, name
     assert ccw.catch_time > cw.catch_time + 0.1
     q0 = scenario("rear-center-ccw").q0
     sign = scenario("rear-center-ccw").robot.base_axis_sign

@@ -235,3 +235,45 @@ def test_a_hold_from_the_exact_edge_of_a_piece_is_caught():
     assert ref.admissible(0.2125)
     sol = plan(sc)
     assert sol.found and sol.s <= 0.21223, sol.s  # the planner answers 0.213194 (the first node)
+
+
+# ---------------------------------------------------------------------------------- the repro numbers
+QUOTED = {  # the numbers tests/data/repro/README.md and the tests quote: (s, catch time, t_r), decimals
+    "d1-reach-edge": ((-0.447195, 1.528049, 0.697840), 6),
+    "d2-nlp-bounds-near-limit": ((0.058364, 2.194545, None), 6),
+    "d3-nlp-joint-limit-edge": ((-0.370212, 0.765960, None), 6),
+    "d4-nlp-robot-arrival": ((None, None, 0.503196), 6),
+    "d4b-nlp-other-branch-robot-arrival": ((None, None, 1.016707), 6),
+    "d5-sub-node-island": ((-0.553188, 1.628435, None), 6),
+}
+
+
+def test_the_repro_numbers_are_the_references():
+    """tests/data/repro/expected.json (written by tests/data/make_repro.py with the reference) is
+    what the README and the tests quote, and still holds under the reference: each catch is
+    admissible, nothing 1e-8 m before it (the edges) or its t_r meets t_o (the crossing)."""
+    import json
+    from pathlib import Path
+
+    repro = Path(__file__).resolve().parent / "data" / "repro"
+    expected = json.loads((repro / "expected.json").read_text())
+    assert set(expected) == set(QUOTED)
+    for name, (numbers, digits) in QUOTED.items():
+        row = expected[name]
+        for quoted, key in zip(numbers, ("s", "catch_time", "robot_arrival")):
+            if quoted is not None:
+                assert round(row[key], digits) == pytest.approx(quoted, abs=0.6 * 10.0 ** -digits), (name, key)
+        d = json.loads((repro / f"{name}.json").read_text())
+        d["branch"] = row["branch"]
+        ref = Reference.from_dict(d, base_dir=repro)
+        s = row["s"]
+        assert ref.admissible(s), name
+        assert ref.time(s) == pytest.approx(row["robot_arrival"], abs=1e-9)
+        assert max(ref.time(s), ref.object_time(s)) == pytest.approx(row["catch_time"], abs=1e-9)
+        if row["robot_arrival"] < row["catch_time"] - 1e-6:  # waiting: at the window's start or an edge
+            w = ref.window()
+            assert s == pytest.approx(w[0], abs=1e-12) or not ref.admissible(s - 1e-8), name
+        else:  # the crossing t_r = t_o (bisected to 1e-10 m)
+            assert not ref.admissible(s - 1e-8), name
+    island = expected["d5-sub-node-island"]["island"]
+    assert island[0] == pytest.approx(-0.553188, abs=6e-7) and island[1] == pytest.approx(-0.552658, abs=6e-7)
