@@ -562,6 +562,8 @@ def plan(
             out = _catch_rule(scenario, first, t0, certified_only=True)
             if out is not None:
                 return out
+        elif first.window is None or first.details.get("kind") == "none" or "pieces" not in first.details:
+            return first  # no catch without the hold (no window, no piece, no crossing): none with it
         sol = _plan_search(scenario, method, tol, t0)
         extra = first.evaluations
         sol = replace(sol, evaluations=sol.evaluations + extra,
