@@ -262,7 +262,14 @@ class ArrivalModel(CandidatesMixin, MatchedMixin, TableMixin):
         it), so the derivative costs one Jacobian.
         """
         if self._matched and self._state_closed_form:
-            return self.matched_slope_on(s, key)
+            ck = (float(s), "slope", key)
+            with self._lock:
+                hit = self._cache.get(ck)
+            if hit is not None:
+                return hit[0]
+            out = self.matched_slope_on(s, key)
+            self._remember(ck, (out,))
+            return out
         if not self._trapezoid:
             return None
         rec = self.arrival_on(s, key)

@@ -223,6 +223,6 @@ class MatchedMixin:
         speed = float(self.conveyor.speed)
         vf = np.clip(qd, -self._v, self._v).tolist()
         _, slope = state_duration_slope_1(self._q0_l, rec.q.tolist(), self._v0_l, vf, self._v_l, self._a_l,
-                                          (qd / speed).tolist(), (qdd / speed).tolist())
+                                          (qd / speed).tolist(), (qdd / speed).tolist(), rec.duration)
         return slope if math.isfinite(slope) else None
 

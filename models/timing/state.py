@@ -291,14 +291,16 @@ def _root_slope_1(L: float, u0: float, uf: float, V: float, A: float, dL: float,
 
 
 def state_duration_slope_1(q_from: list, q_to: list, v_from: list, v_to: list, v_max: list, a_max: list,
-                           dq_to: list, dv_to: list) -> tuple[float, float]:
+                           dq_to: list, dv_to: list, T: float | None = None) -> tuple[float, float]:
     """``(T, dT)``: :func:`state_duration_1` (no range check) and its derivative when the target
     moves along a path, ``q_to`` at rate ``dq_to`` and ``v_to`` at rate ``dv_to`` (per unit of
     the path's parameter, e.g. [rad/m] and [rad/s/m] along the belt): the derivative of the
     duration that decides (the slowest joint's minimum time, or the end of a blocked interval
-    the synchronisation moved to). ``dT`` is a one-sided value where two joints tie."""
+    the synchronisation moved to). ``dT`` is a one-sided value where two joints tie. ``T``: the
+    duration if the caller has it."""
     n = len(q_from)
-    T = state_duration_1(q_from, q_to, v_from, v_to, v_max, a_max)
+    if T is None:
+        T = state_duration_1(q_from, q_to, v_from, v_to, v_max, a_max)
     best, slope = math.inf, 0.0
     for j in range(n):
         d, v0, vf, V, A = q_to[j] - q_from[j], v_from[j], v_to[j], v_max[j], a_max[j]
