@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from intercept.search.roots import sign_boundary
+
 if TYPE_CHECKING:
     from .arrival_table import ArrivalTable, Piece
 
@@ -97,31 +99,8 @@ class EdgesMixin:
         spent = 2
         if not (fa >= 0.0 > fb):
             return None, spent
-        a, b, side = x_in, x_out, 0
-        for k in range(200):
-            if abs(b - a) <= xtol:
-                break
-            x = b - fb * (b - a) / (fb - fa)
-            step = 0.45 * xtol
-            if k % 4 == 3 or not (min(a, b) < x < max(a, b)):
-                x = 0.5 * (a + b)
-            if abs(x - a) < step:
-                x = a + math.copysign(step, b - a)
-            elif abs(x - b) < step:
-                x = b - math.copysign(step, b - a)
-            fx, _ = self.matched_margin(x, key, held, nearest)
-            spent += 1
-            if fx >= 0.0:
-                a, fa = x, fx
-                if side == 1:
-                    fb *= 0.5
-                side = 1
-            else:
-                b, fb = x, fx
-                if side == -1:
-                    fa *= 0.5
-                side = -1
-
+        a, b, n = sign_boundary(lambda x: self.matched_margin(x, key, held, nearest)[0], x_in, fa, x_out, fb, xtol)
+        spent += n
         has_out = bool(np.all(np.isfinite(T_out)))
 
         def on(y):

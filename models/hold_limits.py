@@ -28,6 +28,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from intercept.search.roots import sign_boundary
+
 from .hold import SINGULAR_COND, belt_twist
 
 __all__ = ["CurveLimits", "curve_limits", "merge", "tracking_state_at"]
@@ -211,29 +213,10 @@ class CurveLimits:
 
     @staticmethod
     def _root(x_good: float, f_good: float, x_bad: float, f_bad: float, near: int, f_at) -> float:
-        """Illinois regula falsi between a clear and a violating point (a bisection step every
-        fourth): a point within :data:`XTOL` of the boundary on the violating side."""
-        g, fg, b = x_good, f_good, x_bad
+        """A point within :data:`XTOL` of the boundary between a clear and a violating point, on
+        the violating side (:func:`~intercept.search.roots.sign_boundary`)."""
         fb = f_bad if math.isfinite(f_bad) else -1.0
-        last = ""
-        for k in range(200):
-            if abs(b - g) <= XTOL:
-                break
-            x = (g * fb - b * fg) / (fb - fg) if fb != fg else 0.5 * (g + b)
-            if k % 4 == 3 or not (min(g, b) < x < max(g, b)):
-                x = 0.5 * (g + b)
-            fx = f_at(x, near)
-            fx = fx if math.isfinite(fx) else -1.0
-            if fx >= 0.0:
-                g, fg = x, fx
-                if last == "g":
-                    fb *= 0.5
-                last = "g"
-            else:
-                b, fb = x, fx
-                if last == "b":
-                    fg *= 0.5
-                last = "b"
+        _, b, _ = sign_boundary(lambda x: f_at(x, near), x_good, f_good, x_bad, fb, XTOL)
         return b
 
     def va_bad(self) -> list:
