@@ -13,6 +13,7 @@ from intercept.exceptions import ConfigurationOutOfLimits, InvalidInput, Invalid
 from intercept.models import Conveyor, ConveyedObject, Robot, shipped_robots
 
 from conftest import preset
+from reference import reference
 
 
 def _pin_fk(robot: Robot, q) -> pin.SE3:
@@ -203,11 +204,16 @@ def test_start_branch_keeps_the_start_configuration_flags():
 
 def test_every_branch_is_the_minimum_over_solutions():
     """t_r with branch "any" is the minimum over every IK solution and 2*pi representative,
-    recomputed here by brute force from the closed form and the trapezoid written out."""
+    recomputed here by brute force from the reference's own IK solutions (Newton from many seeds,
+    tests/reference.py, not the library's closed form) and the trapezoid written out."""
     sc = preset("rear-center-any-branch")
     r = sc.robot
-    for s in np.linspace(-0.4, 0.4, 17):
-        Q, _ = sc.ik.solve(s)
+    ref = reference(sc)
+    xs = np.linspace(-0.4, 0.4, 17)
+    ref.scan(xs)
+    for s in xs:
+        Q = ref.solutions(float(s))
+        assert len(Q) == len(sc.ik.solve(s)[0])
         best = math.inf
         for q in Q:
             reps = [[v + 2 * math.pi * k for k in range(-3, 4) if r.q_lower[j] - 1e-12 <= v + 2 * math.pi * k <= r.q_upper[j] + 1e-12]

@@ -157,6 +157,40 @@ def test_t_r_targets_and_ik_match_the_reference_on_random_scenarios(catch, timin
     assert finite >= 60  # the scenarios reach the belt, not only empty windows
 
 
+def _near_scenarios(seed: int, count: int, catch: str, timing: str) -> list:
+    """Random belts whose start pose is a grasp pose of the window (one of the reference's own
+    IK solutions at a random belt point, each joint moved by up to 0.3 rad): short moves, where
+    the trapezoid is a triangle and the switch between the two regimes lies."""
+    out = []
+    rng = np.random.default_rng(seed)
+    for d in random_scenarios(seed, count, timing):
+        d = dict(d, catch=catch, swivel="any", branch="any")
+        ref = Reference.from_dict(d)
+        x = float(rng.uniform(*d["conveyor"]["window"]))
+        sols = [q for q in ref.solutions(x) if np.all(np.abs(q) < 2.5)]
+        if not sols:
+            continue
+        q0 = sols[int(rng.integers(len(sols)))] + rng.uniform(-0.3, 0.3, 6)
+        try:
+            out.append(Scenario.from_dict(dict(d, q0=q0.tolist())))
+        except InterceptError:  # a joint pushed past its limit
+            continue
+    return out
+
+
+@pytest.mark.parametrize("catch, timing", [("at-rest", "trapezoid"), ("at-rest", "ruckig"), ("velocity-matched", "trapezoid")])
+def test_t_r_from_a_start_pose_near_the_belt_matches_the_reference(catch, timing):
+    """Short moves (the triangle regime of the trapezoid and its switch, Ruckig's short profiles):
+    t_r at 41 points and the joint targets at 11 equal to the reference's."""
+    checked = 0
+    for sc in _near_scenarios(800 + len(catch) + len(timing), 10, catch, timing):
+        xs = np.linspace(sc.conveyor.s_min, sc.conveyor.s_max, 41)
+        want = assert_same_t_r(sc, xs)
+        assert_targets(sc, xs[::4])
+        checked += int(np.isfinite(want).sum())
+    assert checked >= 100
+
+
 @pytest.mark.parametrize("catch, timing", RULES)
 def test_plans_of_random_scenarios_are_the_references_earliest_catch(catch, timing):
     found = 0
