@@ -147,7 +147,7 @@ class PickModel:
         self._f_arg = _running_argmin(fo, order)
         self._s_arg = _running_argmin(so, order)
         self.g_max = float(self.g.max()) if len(self.g) else -math.inf
-        self._index = {(int(n), int(lab), int(d)): i for i, (n, lab, d) in enumerate(zip(node, Lc, dcode))}
+        self._index = None  # (node, label, direction) -> row, built when a refinement first needs it
 
     def drop(self, row: int) -> None:
         """Remove candidate ``row`` (a catch the execution check refused)."""
@@ -228,6 +228,8 @@ class PickModel:
         return PickPoint(float(x), q, key, float(rec.duration), float(c), qh, qdh)
 
     def _same_curve(self, row: int, step: int) -> int | None:
+        if self._index is None:
+            self._index = {k: i for i, k in enumerate(zip(self.node.tolist(), self.labels.tolist(), self.dcodes.tolist()))}
         j = self._index.get((int(self.node[row]) + step, int(self.labels[row]), int(self.dcodes[row])))
         if j is None or float(np.max(np.abs(self.targets[j] - self.targets[row]))) >= _JUMP:
             return None
@@ -301,12 +303,12 @@ def cost_ok(p: PickPoint, c1: float, c2: float, t: float) -> bool:
 
 def _running_argmin(values: np.ndarray, order: np.ndarray) -> list:
     """Per prefix of ``values`` (in ``order``), the original index of its minimum (the first)."""
-    out, best, arg = [], math.inf, -1
-    for v, i in zip(values.tolist(), order.tolist()):
-        if v < best:
-            best, arg = v, i
-        out.append(arg)
-    return out
+    if not len(values):
+        return []
+    run = np.minimum.accumulate(values)
+    new = np.concatenate([[True], run[1:] < run[:-1]])  # where a prefix's minimum changes
+    at = np.maximum.accumulate(np.where(new, np.arange(len(values)), 0))
+    return order[at].tolist()
 
 
 def _golden(f, a: float, b: float, xtol: float):
