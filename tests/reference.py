@@ -189,6 +189,21 @@ class Timing:
         traj = self._ruckig(q)
         return math.inf if traj is None else float(traj.duration)
 
+    def to_rest_from(self, q_from, v_from, q_to) -> float:
+        """Duration [s] from ``(q_from, v_from)`` (None: at rest) to ``q_to`` at rest: at rest the
+        law's own (the trapezoid's closed form, or Ruckig); from a moving state Ruckig (without
+        a jerk limit for the trapezoid law), ``inf`` if the motion leaves the position limits."""
+        saved = self.q0, self.v0
+        try:
+            self.q0 = np.asarray(q_from, dtype=float)
+            moving = v_from is not None and np.any(np.asarray(v_from) != 0.0)
+            self.v0 = np.asarray(v_from, dtype=float) if moving else np.zeros(self.n)
+            if not moving:
+                return self.at_rest(q_to)
+            return self.to_state(q_to, np.zeros(self.n))
+        finally:
+            self.q0, self.v0 = saved
+
     def to_state(self, q, qd, qdd=None) -> float:
         """Duration [s] to the state ``(q, qd[, qdd])`` (the trapezoid law: Ruckig without a jerk
         limit, zero target acceleration), ``inf`` if the motion leaves the position limits."""
@@ -262,6 +277,7 @@ class Reference:
                 self.alt_start_labels = strict if self.start_labels == loose else loose
         self._targets: dict = {}
         self._holds: dict = {}
+        self._ends: dict = {}  # hold walks' end states, by the key of _holds
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -488,6 +504,16 @@ class Reference:
             hit = self._holds[key] = self._hold_walk(q_f, float(s), hold)
         return hit
 
+    def hold_end(self, q_f, s: float, hold: float | None = None):
+        """``(q, qd)`` at the end of the hold from the catch at ``s`` with ``q_f`` (the tool on the
+        object, moving with it), None where the hold is not clear."""
+        hold = self.hold if hold is None else float(hold)
+        if hold <= 0.0:
+            return np.asarray(q_f, dtype=float), (self.belt_velocity(q_f) if self.catch == "velocity-matched" else None)
+        if self.hold_violation(q_f, s, hold):
+            return None
+        return self._ends[(float(s), hold, np.asarray(q_f, dtype=float).tobytes())]
+
     def _hold_walk(self, q_f, s: float, hold: float) -> str:
         if s + self.speed * hold > self.s_max + 1e-12:
             return "past the window"
@@ -515,6 +541,7 @@ class Reference:
                 if np.any(np.abs(qdd - prev[2]) / (tau - prev[0]) > r.j * (1 + tol)):
                     return f"jerk limit at {tau:.4g} s"
             prev = (tau, qd, qdd)
+        self._ends[(float(s), hold, np.asarray(q_f, dtype=float).tobytes())] = (q, prev[1])
         return ""
 
     def admissible(self, s: float, slack: float = 0.0) -> bool:

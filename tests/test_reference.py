@@ -311,3 +311,38 @@ def test_the_repro_numbers_are_the_references():
             assert not ref.admissible(s - 1e-8), name
     island = expected["d5-sub-node-island"]["island"]
     assert island[0] == pytest.approx(-0.553188, abs=6e-7) and island[1] == pytest.approx(-0.552658, abs=6e-7)
+
+
+# ---------------------------------------------------------------------------------- the cell's cycles
+@pytest.mark.parametrize("catch, hold, timing", [("at-rest", 0.0, "trapezoid"), ("velocity-matched", 0.2, "trapezoid"),
+                                                 ("velocity-matched", 0.1, "ruckig")])
+def test_stream_cycles_against_the_reference(catch, hold, timing):
+    """Each pick of a stream of objects (some off the belt line, turned): the joint target on the
+    reference's grasp pose of the object's own line, the approach's minimum time from the place
+    (or the start state) to it, the hold's end state (the reference's walk) and the carry's
+    minimum time from there to the place at rest (Ruckig called directly), the catch at t_o."""
+    from intercept import ConveyedObject
+    from intercept.stream import simulate
+
+    sc = Scenario.preset("front-center").replace(catch=catch, grasp_hold=hold, timing=timing)
+    objs = [ConveyedObject(-0.6, 0.9 * k, offset=0.03 * (k % 2), yaw=0.2 * (k % 3 - 1)) for k in range(5)]
+    res = simulate(sc, objs, policy="fifo")
+    d = sc.to_dict()
+    picked = 0
+    for rec in res.records:
+        if rec["status"] != "picked":
+            continue
+        start = sc.place if rec["approach_from"] == "place" else sc.q0
+        ref = Reference.from_dict(dict(d, q0=np.asarray(start).tolist(), object={
+            "s_detect": rec["s_detect"], "t_detect": rec["t_detect"], "offset": rec["offset"], "yaw": rec["yaw"]}))
+        s, q = rec["s"], np.array(rec["q"])
+        assert ref.ik.pose_error(q, ref.pose(s)) < 1e-9
+        assert rec["catch_time"] == pytest.approx(ref.object_time(s), abs=1e-9)
+        assert rec["approach_time"] == pytest.approx(ref.duration(q), abs=1e-8)
+        assert rec["approach_start"] + rec["approach_time"] <= rec["catch_time"] + 1e-9
+        end = ref.hold_end(q, s)
+        assert end is not None
+        q_h, qd_h = end
+        assert rec["carry_time"] == pytest.approx(ref.timing.to_rest_from(q_h, qd_h, np.asarray(sc.place)), abs=1e-7)
+        picked += 1
+    assert picked >= 3

@@ -82,6 +82,10 @@ DEFECTS = [
            "        with self._lock:\n",
            "        v0 = self._zeros\n"
            "        with self._lock:\n"),
+    Defect("carry-from-rest", "cell carry: the hold's end velocity ignored (the carry timed from rest)",
+           "models/cell.py",
+           "        return float(law.duration_to_state_within(q_from, place, zero, v_from, robot.q_lower, robot.q_upper))\n",
+           "        return float(law.duration(q_from, place))\n"),
     Defect("state-closed-form", "closed-form state-to-state profile: the 1/2 of the peak velocity's square dropped "
            "(vectorised second-order time to a moving state)", "models/timing/state.py",
            "    h = np.sqrt(np.maximum(A * L + 0.5 * (u0 * u0 + uf * uf), 0.0))\n",
