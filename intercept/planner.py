@@ -570,7 +570,23 @@ def plan(
                       details={**sol.details, "first_stage_evaluations": extra})
         return _catch_rule(scenario, sol, t0)
     sol = _plan(scenario, method, tol, t0, formulation, solver, warm_start, N)
-    return _catch_rule(scenario, sol, t0) if scenario.catch == "velocity-matched" else sol
+    if scenario.catch == "velocity-matched":
+        return _catch_rule(scenario, sol, t0)
+    return _met(scenario, sol, t0)
+
+
+def _met(scenario: Scenario, sol: Solution, t0: float) -> Solution:
+    """An at-rest search answer where the robot is late by at most tol, moved on along its curve
+    to where it is not (:func:`_meet_exactly`): ``robot_arrival <= object_arrival == catch_time``,
+    so ``s``, ``q`` and ``catch_time`` describe one instant."""
+    if not (sol.found and sol.robot_arrival > sol.object_arrival and sol.details.get("curve_key") is not None
+            and "nlp_status" not in sol.details):
+        return sol
+    moved, extra = _meet_exactly(scenario, sol)
+    if moved is sol:
+        return sol
+    return replace(moved, evaluations=moved.evaluations + extra, solve_time_s=time.perf_counter() - t0,
+                   details={**moved.details, "meeting_evaluations": extra})
 
 
 def _catch_rule(scenario: Scenario, sol: Solution, t0: float, certified_only: bool = False) -> Solution | None:

@@ -35,6 +35,12 @@ EXPECTED_EVALUATIONS = {
     "rear-center-any-branch": (28, 4, 16),  # 16 curves (8 branches x 2 directions)
     "too-fast": (28, 0, 0),  # the table alone shows t_r > t_o at every node, falling nowhere
 }
+# Evaluations of the exact meeting after the improved and the bisection search (0 where the robot
+# is not late at the answer).
+EXPECTED_MEETING = {
+    "front-begin": (2, 0), "front-center": (2, 0), "front-end": (2, 0), "rear-center": (0, 0),
+    "rear-center-cw": (0, 0), "rear-center-ccw": (0, 1), "rear-center-any-branch": (0, 2), "too-fast": (0, 0),
+}
 # The newton search's evaluations on the same shared table (its first step, the root of the
 # parabola through the bracket's ends and the next node, converges on most presets; front-begin
 # and rear-center-any-branch search two pieces).
@@ -107,14 +113,23 @@ def test_evaluation_counts_are_a_regression_guard(preset_name):
     d_imp, d_bis = imp.details, bis.details
     assert (d_imp["table_evaluations"], d_imp["search_evaluations"], d_bis["search_evaluations"]) == EXPECTED_EVALUATIONS[preset_name]
     assert d_bis["table_evaluations"] == 0
-    assert imp.evaluations == d_imp["table_evaluations"] + d_imp["search_evaluations"]
-    assert bis.evaluations == d_bis["search_evaluations"]
+    # an answer up to tol late is moved on to the exact meeting (robot_arrival <= object_arrival):
+    # Newton steps on the same curve, counted apart
+    meet = (d_imp.get("meeting_evaluations", 0), d_bis.get("meeting_evaluations", 0))
+    assert meet == EXPECTED_MEETING[preset_name]
+    assert imp.evaluations == d_imp["table_evaluations"] + d_imp["search_evaluations"] + meet[0]
+    assert bis.evaluations == d_bis["search_evaluations"] + meet[1]
+    if imp.found:
+        assert imp.robot_arrival <= imp.object_arrival == imp.catch_time
+        assert bis.robot_arrival <= bis.object_arrival == bis.catch_time
     if imp.found:
         assert d_imp["search_evaluations"] < d_bis["search_evaluations"]
     new = plan(loaded.replace(), method="newton", tol=TOL)
     assert new.details["table_evaluations"] == 0
-    assert new.details["search_evaluations"] == new.evaluations == EXPECTED_NEWTON[preset_name]
-    assert new.evaluations <= d_imp["search_evaluations"]
+    assert new.details["search_evaluations"] == EXPECTED_NEWTON[preset_name]
+    assert new.evaluations == new.details["search_evaluations"] + new.details.get("meeting_evaluations", 0)
+    assert new.details.get("meeting_evaluations", 0) <= 2
+    assert new.details["search_evaluations"] <= d_imp["search_evaluations"]
 
 
 @pytest.mark.parametrize("other", ["bisection", "newton"])
