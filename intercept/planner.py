@@ -667,9 +667,19 @@ def _meet_exactly(scenario: Scenario, sol: Solution) -> tuple[Solution, int]:
     c1, c2 = scenario.object_line
     n0 = am.evaluations
 
+    steps: list = []  # the points evaluated here (iterates of phase "meeting")
+
     def g(x):
+        before = am.evaluations
         r = am.arrival_on(x, key)
+        if am.evaluations > before:
+            steps.append([float(x), r.time])
         return (c1 * x + c2 - r.time) if r.reachable else -math.inf, r
+
+    def details():
+        d = sol.details
+        return {**d, "iterates": list(d.get("iterates", [])) + steps,
+                "iterate_phases": list(d.get("iterate_phases", [])) + ["meeting"] * len(steps)}
 
     a, (ga, _) = sol.s, g(sol.s)
     # Newton steps with dt_r/ds (where the curve has it) aimed just past the meeting point
@@ -692,7 +702,7 @@ def _meet_exactly(scenario: Scenario, sol: Solution) -> tuple[Solution, int]:
         if gb > 1e-12:
             b, gb, rb = nonnegative_end(g, a, ga, b, gb, ftol=1e-12, xtol=1e-15, payload=rb)
         moved = _solution_at(scenario, b, sol.mode, method=sol.method, evaluations=sol.evaluations, iterations=sol.iterations,
-                             t0=time.perf_counter() - sol.solve_time_s, window=sol.window, details=sol.details, arrival=rb,
+                             t0=time.perf_counter() - sol.solve_time_s, window=sol.window, details=details(), arrival=rb,
                              message=sol.message + f"; moved {b - sol.s:.3g} m on to where the robot is not late")
         return moved, am.evaluations - n0
     step = 2.0 * max(-ga, 1e-12) / c1
@@ -707,7 +717,7 @@ def _meet_exactly(scenario: Scenario, sol: Solution) -> tuple[Solution, int]:
         return sol, am.evaluations - n0
     b, gb, rb = nonnegative_end(g, a, ga, b, gb, ftol=1e-12, xtol=1e-15, payload=rb)
     moved = _solution_at(scenario, b, sol.mode, method=sol.method, evaluations=sol.evaluations, iterations=sol.iterations,
-                         t0=time.perf_counter() - sol.solve_time_s, window=sol.window, details=sol.details, arrival=rb,
+                         t0=time.perf_counter() - sol.solve_time_s, window=sol.window, details=details(), arrival=rb,
                          message=sol.message + f"; moved {b - sol.s:.3g} m on to where the robot is not late")
     return moved, am.evaluations - n0
 

@@ -122,8 +122,12 @@ def test_every_evaluation_is_marked_and_numbered(name):
     by_label = {line.get_label(): line for line in ax.get_lines()}
     probes = [line for lab, line in by_label.items() if lab.startswith("bracket-phase")]
     search = [line for lab, line in by_label.items() if lab.startswith("search-phase")]
+    meeting = [line for lab, line in by_label.items() if lab.startswith("meeting steps")]
+    n_meeting = d["iterate_phases"].count("meeting")
+    assert n_meeting == d.get("meeting_evaluations", 0)
     assert sum(len(line.get_xdata()) for line in probes) == n_bracket
-    assert sum(len(line.get_xdata()) for line in search) == len(iterates) - n_bracket
+    assert sum(len(line.get_xdata()) for line in search) == len(iterates) - n_bracket - n_meeting
+    assert sum(len(line.get_xdata()) for line in meeting) == n_meeting
     numbers: set[int] = set()
     for text in ax.texts:
         if re.fullmatch(r"[0-9,\u2013]+", text.get_text()):

@@ -118,6 +118,10 @@ _PROBE_STYLES = {  # (phase, reachable): marker style and legend label
                              label="probes with t_r = \u221e, on the top edge"),
     ("search", False): dict(marker="^", ms=7, mfc=_C_SEARCH, mec=_C_SEARCH, mew=1.0,
                             label="iterates with t_r = \u221e, on the top edge"),
+    ("meeting", True): dict(marker="D", ms=4.5, mfc=_C_SEARCH, mec="black", mew=0.7,
+                            label="meeting steps (to where the robot is not late), numbered"),
+    ("meeting", False): dict(marker="^", ms=7, mfc=_C_SEARCH, mec="black", mew=1.0,
+                             label="meeting steps with t_r = \u221e, on the top edge"),
 }
 
 
@@ -234,7 +238,7 @@ def _draw_table(ax, scenario: Scenario, solution) -> None:
 
 
 _LEGEND_ORDER = ("t_o", "t_r", "admissible", "catch", "searched", "not searched", "search bracket",
-                 "table", "bracket-phase", "probes", "search-phase", "iterates")
+                 "table", "bracket-phase", "probes", "search-phase", "iterates", "meeting steps")
 
 
 def _legend(ax) -> None:
