@@ -582,7 +582,7 @@ def _met(scenario: Scenario, sol: Solution, t0: float) -> Solution:
     if not (sol.found and sol.robot_arrival > sol.object_arrival and sol.details.get("curve_key") is not None
             and "nlp_status" not in sol.details):
         return sol
-    moved, extra = _meet_exactly(scenario, sol)
+    moved, extra = _meet_exactly(scenario, sol, ftol=float(sol.details.get("tol", 1e-12)))
     if moved is sol:
         return sol
     return replace(moved, evaluations=moved.evaluations + extra, solve_time_s=time.perf_counter() - t0,
@@ -657,11 +657,13 @@ def _hold_certified(scenario: Scenario, sol: Solution) -> bool:
     return any(u <= sol.s <= w for u, w in spans)
 
 
-def _meet_exactly(scenario: Scenario, sol: Solution) -> tuple[Solution, int]:
+def _meet_exactly(scenario: Scenario, sol: Solution, ftol: float = 1e-12) -> tuple[Solution, int]:
     """A search answer where the robot is late by at most tol moved on along its curve to where
-    it is not late (``t_r <= t_o`` to 1e-12 s; regula falsi, Illinois): a velocity-matched tool
-    must be at the grasp point when the object is, not up to tol later. Returns the moved answer
-    and the t_r evaluations it cost (the answer unchanged if no such point is found nearby)."""
+    it is not late: ``0 <= t_o - t_r <= ftol`` [s] (Newton steps with dt_r/ds aimed just past the
+    meeting, else regula falsi, Illinois). A velocity-matched tool must be at the grasp point when
+    the object is, its approach stretched by what is left (``ftol`` 1e-12 s); an at-rest robot may
+    be early by up to the plan's tol and wait. Returns the moved answer and the t_r evaluations it
+    cost (the answer unchanged if no such point is found nearby)."""
     am = scenario.arrival_model
     key = tuple(sol.details["curve_key"])
     c1, c2 = scenario.object_line
@@ -688,19 +690,20 @@ def _meet_exactly(scenario: Scenario, sol: Solution) -> tuple[Solution, int]:
         slope = am.slope_on(x, key)
         if slope is None or not c1 - slope > 0.0 or not math.isfinite(gx):
             break
-        x = min(x + (-gx + 1e-13) / (c1 - slope), scenario.conveyor.s_max)
+        aim = 1e-13 + min(0.5 * ftol, 1e-3 * abs(gx))  # just on the admissible side
+        x = min(x + (aim - gx) / (c1 - slope), scenario.conveyor.s_max)
         gx, rx = g(x)
-        if 0.0 <= gx <= 1e-12:
+        if 0.0 <= gx <= ftol:
             pos = (x, gx, rx)
             break
         if gx > 0.0:
             pos = (x, gx, rx) if pos is None or x < pos[0] else pos
         elif math.isfinite(gx) and x > a:
             a, ga = x, gx
-    if pos is not None and (pos[1] <= 1e-12 or a < pos[0]):
+    if pos is not None and (pos[1] <= ftol or a < pos[0]):
         b, gb, rb = pos
-        if gb > 1e-12:
-            b, gb, rb = nonnegative_end(g, a, ga, b, gb, ftol=1e-12, xtol=1e-15, payload=rb)
+        if gb > ftol:
+            b, gb, rb = nonnegative_end(g, a, ga, b, gb, ftol=ftol, xtol=1e-15, payload=rb)
         moved = _solution_at(scenario, b, sol.mode, method=sol.method, evaluations=sol.evaluations, iterations=sol.iterations,
                              t0=time.perf_counter() - sol.solve_time_s, window=sol.window, details=details(), arrival=rb,
                              message=sol.message + f"; moved {b - sol.s:.3g} m on to where the robot is not late")

@@ -38,8 +38,8 @@ EXPECTED_EVALUATIONS = {
 # Evaluations of the exact meeting after the improved and the bisection search (0 where the robot
 # is not late at the answer).
 EXPECTED_MEETING = {
-    "front-begin": (2, 0), "front-center": (2, 0), "front-end": (2, 0), "rear-center": (0, 0),
-    "rear-center-cw": (0, 0), "rear-center-ccw": (0, 1), "rear-center-any-branch": (0, 2), "too-fast": (0, 0),
+    "front-begin": (1, 0), "front-center": (1, 0), "front-end": (1, 0), "rear-center": (0, 0),
+    "rear-center-cw": (0, 0), "rear-center-ccw": (0, 1), "rear-center-any-branch": (0, 1), "too-fast": (0, 0),
 }
 # The newton search's evaluations on the same shared table (its first step, the root of the
 # parabola through the bracket's ends and the next node, converges on most presets; front-begin
