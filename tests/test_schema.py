@@ -20,7 +20,7 @@ VALIDATOR = jsonschema.Draft202012Validator(SCHEMA)
 FILES = sorted(
     [p for p in (ROOT / "models" / "scenarios").glob("*.json") if p.name != "index.json"]
     + list((ROOT / "examples").glob("*.json"))
-    + list((ROOT / "tests" / "data" / "repro").glob("*.json"))
+    + [p for p in (ROOT / "tests" / "data" / "repro").glob("*.json") if p.name != "expected.json"]  # the answers
     + list((ROOT / "tests" / "data" / "review").glob("*.json"))
     + list((ROOT / "tests" / "data" / "repro" / "user-robots" / "scenarios").glob("*.json"))
 )
