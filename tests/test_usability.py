@@ -245,7 +245,12 @@ def test_conveyed_object_and_shipped_urdfs_from_the_top_level():
     nxt = sc.replace(obj=ConveyedObject(s_detect=-0.7, t_detect=0.0))
     assert plan(nxt).found
     r = Robot.from_urdf("package://intercept/robots/irb120.urdf", "tool0", a_max=10)
-    assert r.nq == 6 and r.urdf_path == (ROOT / "models" / "robots" / "irb120.urdf").resolve()
+    # the shipped file, wherever the package is installed (the source tree, or site-packages)
+    import intercept.models as models_pkg
+
+    shipped = Path(models_pkg.__file__).resolve().parent / "robots" / "irb120.urdf"
+    assert r.nq == 6 and Path(r.urdf_path).resolve() == shipped
+    assert shipped.read_bytes() == (ROOT / "models" / "robots" / "irb120.urdf").read_bytes()
     with pytest.raises(InvalidInput, match="no shipped URDF 'package://intercept/robots/kuka.urdf'; shipped: .*irb120.urdf"):
         Robot.from_urdf("package://intercept/robots/kuka.urdf", "tool0", a_max=10)
 
