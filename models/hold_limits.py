@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import threading
-import weakref
+from collections import OrderedDict
 from typing import Any
 
 import numpy as np
@@ -40,7 +40,9 @@ JUMP = 0.5 * math.pi  # a change this large between nodes: the branch is not fol
 SUBSAMPLES = 8  # points inside a screened cell
 MARGIN = 1e-3  # relative slack a clear cell must keep besides its curvature allowance
 
-_CACHE: "weakref.WeakKeyDictionary[Any, dict]" = weakref.WeakKeyDictionary()
+#: Curves whose hold limits are kept (robots x belts x IK branches).
+CACHE_SIZE = 256
+_CACHE: OrderedDict = OrderedDict()
 _LOCK = threading.Lock()
 
 
@@ -301,19 +303,17 @@ class CurveLimits:
 
 def curve_limits(robot: Any, conveyor: Any, backend: Any, label: int, s: np.ndarray, raw: np.ndarray) -> CurveLimits:
     """The :class:`CurveLimits` of branch ``label`` on nodes ``s``, kept per robot and belt (by
-    identity) while both live: a new start state, object or hold reuses it."""
-    key = (label, len(s), float(s[0]), float(s[-1]))
+    identity; the least recently used of :data:`CACHE_SIZE` dropped): a new start state, object or
+    hold reuses it. A kept entry holds its robot and belt, so their ids are not reused meanwhile."""
+    key = (id(robot), id(conveyor), label, len(s), float(s[0]), float(s[-1]))
     with _LOCK:
-        per_robot = _CACHE.setdefault(robot, {})
-        slot = per_robot.get(id(conveyor))
-        if slot is None or slot[0]() is not conveyor:
-            slot = per_robot[id(conveyor)] = (weakref.ref(conveyor), {})
-            if len(per_robot) > 64:
-                for k in [k for k, v in per_robot.items() if v[0]() is None]:
-                    del per_robot[k]
-        hit = slot[1].get(key)
-    if hit is None:
-        hit = CurveLimits(robot, conveyor, backend, label, s, raw)
-        with _LOCK:
-            slot[1][key] = hit
+        hit = _CACHE.get(key)
+        if hit is not None:
+            _CACHE.move_to_end(key)
+            return hit
+    hit = CurveLimits(robot, conveyor, backend, label, s, raw)
+    with _LOCK:
+        _CACHE[key] = hit
+        while len(_CACHE) > CACHE_SIZE:
+            _CACHE.popitem(last=False)
     return hit
