@@ -120,3 +120,30 @@ def test_rest_to_rest_is_the_trapezoid():
     trap = np.where(dist < V * V / A, 2 * np.sqrt(dist / A), dist / V + V / A)  # closed form, written here
     T = state_durations(np.zeros(N_JOINTS), d, np.zeros_like(d), None, V, A)
     np.testing.assert_allclose(T, trap.max(axis=1), rtol=0, atol=1e-12)
+
+
+def test_the_duration_slope_matches_central_differences():
+    """d/ds of the synchronised duration as the target state moves (state_duration_slope_1)
+    against differences of the duration itself (one-sided where the deciding joint switches)."""
+    from intercept.models.timing.state import state_duration_slope_1
+
+    rng = np.random.default_rng(5)
+    for k in range(1500):
+        V, A = rng.uniform(0.5, 4.0, N_JOINTS), rng.uniform(1.0, 20.0, N_JOINTS)
+        v0 = rng.uniform(-1, 1, N_JOINTS) * V * (k % 2 or k % 3 == 0)
+        vf = rng.uniform(-0.9, 0.9, N_JOINTS) * V
+        d = rng.normal(0, 1, N_JOINTS) * rng.choice([0.05, 0.5, 2.0])
+        if k % 3 == 0:  # overshoot: the end of a blocked interval may decide
+            d, vf = np.sign(v0) * np.abs(d) * 0.05, np.sign(v0) * np.abs(vf)
+        dq, dv = rng.normal(0, 1, N_JOINTS), rng.normal(0, 1, N_JOINTS)
+        zero = [0.0] * N_JOINTS
+
+        def T(e):
+            return state_duration_1(zero, (d + e * dq).tolist(), v0.tolist(), (vf + e * dv).tolist(), V.tolist(), A.tolist())
+
+        t, slope = state_duration_slope_1(zero, d.tolist(), v0.tolist(), vf.tolist(), V.tolist(), A.tolist(),
+                                          dq.tolist(), dv.tolist())
+        assert t == T(0.0)
+        h = 1e-7
+        diffs = ((T(h) - T(-h)) / (2 * h), (T(h) - t) / h, (t - T(-h)) / h)
+        assert min(abs(x - slope) for x in diffs) < 1e-4 * max(1.0, abs(slope)), (k, slope, diffs)
