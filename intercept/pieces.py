@@ -80,13 +80,14 @@ def _intersect(a: list, b: list) -> list:
 
 def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, dt_r) -> list:
     """The parts of table piece ``pc`` (within ``[lo, hi]``) where a catch leaves room for the
-    scenario's hold. The tracking path through the piece is walked once
-    (:class:`~intercept.models.hold.BeltPath`, kept in the table: it depends on the robot, belt
-    and start state only); a catch keeps the 2*pi representatives its target has (the table's,
-    which may switch inside a piece), so the path's limit breaks are found per representative,
-    and a catch is kept where its hold reaches neither a break nor the end of the path or of the
-    tracking window (in a cell where the representative switches, under both). The piece's exact
-    ends are located for it (evaluations, counted, once per table)."""
+    scenario's hold. The hold limits of the piece's IK curve
+    (:class:`~intercept.models.hold_limits.CurveLimits`, kept per robot and belt) give, per 2*pi
+    representative of the catch's target (the table's, which may switch inside a piece), the
+    catch points whose hold reaches no limit break nor the end of the tracking window (in a cell
+    where the representative switches, under both); the piece's exact ends are located when the
+    search needs them. Under jerk limits the tracking path is walked instead
+    (:class:`~intercept.models.hold.BeltPath`, with the jerk between samples) and the piece's exact
+    ends are located for it. Kept in the table per piece and hold."""
     from intercept.models.hold import BeltPath, hold_intervals
     from intercept.models.hold_limits import curve_limits
 

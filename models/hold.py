@@ -21,7 +21,7 @@ import pinocchio as pin
 
 from .arrival_table import TWO_PI
 
-__all__ = ["CATCH_RULES", "HOLD_STEP", "MAX_HOLD", "target_velocity", "target_velocities", "target_state", "follow_belt", "hold_violation", "BeltPath", "hold_intervals", "PATH_STEP"]
+__all__ = ["CATCH_RULES", "HOLD_STEP", "MAX_HOLD", "target_velocity", "target_velocities", "jacobian_inverse", "tool_acceleration", "target_state", "follow_belt", "hold_violation", "BeltPath", "hold_intervals", "PATH_STEP"]
 
 #: The catch rules: arrive at rest (the paper's), or moving with the belt.
 CATCH_RULES = ("at-rest", "velocity-matched")
@@ -45,14 +45,24 @@ def _jacobian(robot: Any, q: np.ndarray) -> np.ndarray:
 SINGULAR_COND = 1e10
 
 
+def jacobian_inverse(J: np.ndarray) -> np.ndarray | None:
+    """``J^-1`` of a square Jacobian, None where it is singular (1-norm condition number above
+    :data:`SINGULAR_COND`, or exactly singular)."""
+    try:
+        inv = np.linalg.inv(J)
+    except np.linalg.LinAlgError:
+        return None
+    if np.abs(J).sum(axis=0).max() * np.abs(inv).sum(axis=0).max() > SINGULAR_COND:
+        return None
+    return inv
+
+
 def _solve(J: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
     """``J^+ rhs`` (the inverse for a square J), None if J is singular."""
     try:
         if J.shape[0] == J.shape[1]:
-            inv = np.linalg.inv(J)
-            if np.abs(J).sum(axis=0).max() * np.abs(inv).sum(axis=0).max() > SINGULAR_COND:
-                return None
-            return inv @ rhs
+            inv = jacobian_inverse(J)
+            return None if inv is None else inv @ rhs
         out, _, rank, _ = np.linalg.lstsq(J, rhs, rcond=None)
         return out if rank == J.shape[0] else None
     except np.linalg.LinAlgError:
@@ -110,18 +120,25 @@ def target_state(robot: Any, conveyor: Any, q: Any) -> tuple[np.ndarray, np.ndar
     singular configuration."""
     q = np.asarray(q, dtype=float)
     J = _jacobian(robot, q)
+    if J.shape[0] == J.shape[1]:  # one inverse for both
+        inv = jacobian_inverse(J)
+        if inv is None:
+            return None
+        qd = inv @ belt_twist(conveyor)
+        return qd, inv @ -tool_acceleration(robot, q, qd)
     qd = _solve(J, belt_twist(conveyor))
-    qdd = None if qd is None else _tracking_acceleration(robot, q, qd, J)
+    qdd = None if qd is None else _solve(J, -tool_acceleration(robot, q, qd))
     return None if qdd is None else (qd, qdd)
 
 
-def _tracking_acceleration(robot: Any, q: np.ndarray, qd: np.ndarray, J: np.ndarray) -> np.ndarray | None:
-    """``qdd`` keeping the tool's acceleration zero: ``J qdd + dJ/dt qd = 0``."""
+def tool_acceleration(robot: Any, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """``dJ/dt qd``: the tool's classical acceleration [m/s^2, rad/s^2] (world frame) at ``q``
+    moving at ``qd`` with no joint acceleration; the tracking acceleration cancels it."""
     model, data = robot.model, robot.data
     pin.forwardKinematics(model, data, q, qd, np.zeros_like(qd))
     pin.updateFramePlacements(model, data)
     a = pin.getFrameClassicalAcceleration(model, data, robot.tool_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-    return _solve(J, -np.concatenate([a.linear, a.angular]))
+    return np.concatenate([a.linear, a.angular])
 
 
 def _correct(robot: Any, target: pin.SE3, q: np.ndarray) -> np.ndarray | None:

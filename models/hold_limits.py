@@ -30,9 +30,9 @@ import pinocchio as pin
 
 from intercept.search.roots import sign_boundary
 
-from .hold import SINGULAR_COND, belt_twist
+from .hold import SINGULAR_COND, belt_twist, target_state, tool_acceleration
 
-__all__ = ["CurveLimits", "curve_limits", "merge", "tracking_state_at"]
+__all__ = ["CurveLimits", "curve_limits", "merge"]
 
 TWO_PI = 2.0 * math.pi
 XTOL = 1e-9  # [m]: stretch ends are located to this
@@ -55,30 +55,6 @@ def merge(intervals: list) -> list:
         else:
             out.append((a, b))
     return out
-
-
-def tracking_state_at(robot: Any, conveyor: Any, q: np.ndarray):
-    """``(qd, qdd)`` of the tracking motion at ``q``, None where ``J`` is singular."""
-    model, data, fid = robot.model, robot.data, robot.tool_frame_id
-    frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    J = pin.computeFrameJacobian(model, data, q, fid, frame)
-    try:
-        if J.shape[0] == J.shape[1]:
-            inv = np.linalg.inv(J)
-            if np.abs(J).sum(axis=0).max() * np.abs(inv).sum(axis=0).max() > SINGULAR_COND:
-                return None
-        else:
-            inv = np.linalg.pinv(J)
-            if np.linalg.matrix_rank(J) < J.shape[0]:
-                return None
-    except np.linalg.LinAlgError:
-        return None
-    qd = inv @ belt_twist(conveyor)
-    pin.forwardKinematics(model, data, q, qd, np.zeros_like(qd))
-    pin.updateFramePlacements(model, data)
-    a = pin.getFrameClassicalAcceleration(model, data, fid, frame)
-    qdd = -(inv @ np.concatenate([a.linear, a.angular]))
-    return qd, qdd
 
 
 class CurveLimits:
@@ -137,19 +113,13 @@ class CurveLimits:
             return np.array([self._va_slack(q) for q in Q])
         cond = np.abs(J).sum(axis=1).max(axis=1) * np.abs(inv).sum(axis=1).max(axis=1)
         qd = inv @ belt_twist(self.conveyor)
-        acc = np.empty((m, 6))
-        zero = np.zeros(nq)
-        for i in range(m):
-            pin.forwardKinematics(model, data, Q[i], qd[i], zero)
-            pin.updateFramePlacements(model, data)
-            a = pin.getFrameClassicalAcceleration(model, data, fid, frame)
-            acc[i, :3], acc[i, 3:] = a.linear, a.angular
+        acc = np.array([tool_acceleration(robot, Q[i], qd[i]) for i in range(m)])
         qdd = -np.einsum("mij,mj->mi", inv, acc)
         out = np.minimum(np.min(1.0 - np.abs(qd) / self._v, axis=1), np.min(1.0 - np.abs(qdd) / self._a, axis=1))
         return np.where((cond <= SINGULAR_COND) & np.isfinite(cond), out, -1.0)
 
     def _va_slack(self, q: np.ndarray) -> float:
-        st = tracking_state_at(self.robot, self.conveyor, q)
+        st = target_state(self.robot, self.conveyor, q)
         if st is None:
             return -1.0
         qd, qdd = st

@@ -18,8 +18,7 @@ import pinocchio as pin
 from intercept.exceptions import InterceptError
 
 from .candidates import TWO_PI
-from .hold import SINGULAR_COND, belt_twist, target_state, target_velocities, target_velocity
-from .hold_limits import tracking_state_at
+from .hold import belt_twist, jacobian_inverse, target_state, target_velocities, target_velocity, tool_acceleration
 from .timing.state import (
     _bounds_1,
     range_slack_1,
@@ -65,15 +64,6 @@ class MatchedMixin:
         _, rs = state_margin_1(self._q0_l, target, self._v0_l, qd, self._v_l, self._a_l, self._lo_l, self._hi_l)
         return min(margin, rs), q
 
-    def _matched_velocity(self, q) -> list | None:
-        """``J(q)^+ [v; 0]`` as a list, None where singular or beyond a velocity limit; the
-        velocity and ``J^-1`` of the last few are kept (:meth:`_remember_state`)."""
-        st = self._jacobian_state(q)
-        if st is None:
-            return None
-        qd = st[0].tolist()
-        return None if any(abs(x) > v for x, v in zip(qd, self._v_l)) else qd
-
     def _jacobian_state(self, q):
         """``(qd, J^-1)`` at ``q`` (a square, non-singular ``J``; ``J^-1`` None for a redundant
         arm), None where singular."""
@@ -86,13 +76,8 @@ class MatchedMixin:
         if J.shape[0] != J.shape[1]:
             qd = target_velocity(robot, self.conveyor, q, twist)
             return None if qd is None else (qd, None)
-        try:
-            inv = np.linalg.inv(J)
-        except np.linalg.LinAlgError:
-            return None
-        if np.abs(J).sum(axis=0).max() * np.abs(inv).sum(axis=0).max() > SINGULAR_COND:
-            return None
-        return inv @ twist, inv
+        inv = jacobian_inverse(J)
+        return None if inv is None else (inv @ twist, inv)
 
     def _remember_state(self, target: list, state) -> None:
         """Keep ``(qd, J^-1)`` of a candidate target (a slope or the approach check there next)."""
@@ -208,18 +193,13 @@ class MatchedMixin:
         q = np.asarray(rec.q, dtype=float)
         kept = self._state_of(q)
         if kept is None or kept[1] is None:  # singular, or a redundant arm: the general routine
-            st = tracking_state_at(self.robot, self.conveyor, q)
+            st = target_state(self.robot, self.conveyor, q)
             if st is None:
                 return None
             qd, qdd = st
-        else:
+        else:  # the kept inverse: the acceleration alone
             qd, inv = kept
-            robot = self.robot
-            model, data, fid = robot.model, robot.data, robot.tool_frame_id
-            pin.forwardKinematics(model, data, q, qd, np.zeros_like(qd))
-            pin.updateFramePlacements(model, data)
-            a = pin.getFrameClassicalAcceleration(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-            qdd = -(inv @ np.concatenate([a.linear, a.angular]))
+            qdd = inv @ -tool_acceleration(self.robot, q, qd)
         speed = float(self.conveyor.speed)
         vf = np.clip(qd, -self._v, self._v).tolist()
         _, slope = state_duration_slope_1(self._q0_l, rec.q.tolist(), self._v0_l, vf, self._v_l, self._a_l,
