@@ -34,8 +34,10 @@ def _met(scenario: Scenario, sol: Solution, t0: float) -> Solution:
 
 
 def _catch_rule(scenario: Scenario, sol: Solution, t0: float, certified_only: bool = False) -> Solution | None:
-    """A catch under the velocity-matched rule: the approach stretched to the catch time (checked
-    with Ruckig's minimum duration), the hold checked at its samples."""
+    """A catch under the velocity-matched rule: moved on to the exact meeting, the approach
+    stretched to the catch time (judged in closed form, else by Ruckig's trajectory with its
+    minimum duration), the hold certified by its curve's hold limits, else checked at its samples.
+    ``certified_only``: None instead of a refusal or a sampled check (the caller searches on)."""
     from intercept.models.hold import hold_violation
     from intercept.models.trajectory import matched_approach
 
@@ -57,11 +59,12 @@ def _catch_rule(scenario: Scenario, sol: Solution, t0: float, certified_only: bo
             # the time-optimal Ruckig motion leaves them: the search's t_r is inf there)
             sol = replace(sol, message=sol.message + f"; its own motion (details['trajectory']) is the approach: {why}")
             delay, why = 0.0, ""
-        if certified_only and (why or not _hold_certified(scenario, sol)):
+        search = "nlp_status" not in sol.details  # an NLP answer's hold was checked by its judge
+        certified = not why and search and _hold_certified(scenario, sol)
+        if certified_only and not certified:
             return None  # the caller searches with the hold limits
-        if not why and "nlp_status" not in sol.details and not _hold_certified(scenario, sol):
-            # (an NLP answer's hold was checked by its judge; a search answer inside the hold
-            # intervals of its curve is certified by them)
+        if not why and search and not certified:
+            # (a search answer inside the hold limits of its curve is certified by them)
             why = hold_violation(robot, scenario.conveyor, q, sol.s, scenario.grasp_hold,
                                  j_max=robot.j_max if scenario.timing == "ruckig" else None)
     if why and certified_only:
