@@ -161,14 +161,20 @@ class CandidatesMixin:
         qs = getattr(sols, "qs", None)
         if label is None or qs is None:
             return sols
+        i = self._label_index(sols, label)
+        return () if i is None else ((qs[i], label),)
+
+    def _label_index(self, sols, label: int) -> int | None:
+        """The index of ``label``'s solution in ``sols`` (None if it has none), tried first
+        where it was last time (labels are computed on demand)."""
         hint = self._label_hint.get(label)
-        if hint is not None and hint < len(qs) and sols.label(hint) == label:
-            return ((qs[hint], label),)
-        for i in range(len(qs)):
+        if hint is not None and hint < len(sols.qs) and sols.label(hint) == label:
+            return hint
+        for i in range(len(sols.qs)):
             if sols.label(i) == label:
                 self._label_hint[label] = i
-                return ((qs[i], label),)
-        return ()
+                return i
+        return None
 
     def best_trapezoid(self, sols, swivel: str | None = None, label: int | None = None):
         """The fastest candidate ``(target, label, direction, duration [s])`` of
@@ -186,14 +192,9 @@ class CandidatesMixin:
         best_t, best = math.inf, None
         filtered = label is not None or allowed is not None
         indices = range(len(sols.qs))
-        if label is not None:  # one curve: find its solution, trying where it was last time first
-            hint = self._label_hint.get(label)
-            if hint is not None and hint < len(sols.qs) and sols.label(hint) == label:
-                indices = (hint,)
-            else:
-                indices = [i for i in indices if sols.label(i) == label][:1]
-                if indices:
-                    self._label_hint[label] = indices[0]
+        if label is not None:  # one curve: its solution only
+            i = self._label_index(sols, label)
+            indices = () if i is None else (i,)
         for i in indices:
             q = sols.qs[i]
             lab = sols.label(i) if filtered else i  # unfiltered: the label of the winner only
