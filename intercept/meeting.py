@@ -16,7 +16,14 @@ from intercept.search.roots import nonnegative_end
 from .answers import _no_solution, _solution_at
 from .solution import Solution
 
-__all__ = ["_met", "_catch_rule", "_meet_exactly"]
+__all__ = ["_met", "_catch_rule", "_meet_exactly", "MATCHED_FTOL"]
+
+#: [s]: how early a velocity-matched robot may reach the grasp state at a late search answer moved
+#: on (its approach is stretched by it, so it meets the object exactly either way; the catch is then
+#: within about this much of the exact first meeting). 1e-9 s takes one Newton step with dt_r/ds
+#: where 1e-12 s took two (benchmarks/bench_plan.py: 0.87 against 1.52 evaluations per further
+#: object on front-center).
+MATCHED_FTOL = 1e-9
 
 
 def _met(scenario: Scenario, sol: Solution, t0: float) -> Solution:
@@ -45,7 +52,7 @@ def _catch_rule(scenario: Scenario, sol: Solution, t0: float, certified_only: bo
         return sol
     extra = 0
     if sol.robot_arrival > sol.object_arrival and sol.details.get("curve_key") is not None:
-        sol, extra = _meet_exactly(scenario, sol)
+        sol, extra = _meet_exactly(scenario, sol, ftol=MATCHED_FTOL)
     q = np.asarray(sol.q, dtype=float)
     robot = scenario.robot
     quick = None if "nlp_status" in sol.details else scenario.arrival_model.approach_check(q, sol.catch_time - scenario.t_now)
@@ -108,8 +115,8 @@ def _meet_exactly(scenario: Scenario, sol: Solution, ftol: float = 1e-12) -> tup
     """A search answer where the robot is late by at most tol moved on along its curve to where
     it is not late: ``0 <= t_o - t_r <= ftol`` [s] (Newton steps with dt_r/ds aimed just past the
     meeting, else regula falsi, Illinois). A velocity-matched tool must be at the grasp point when
-    the object is, its approach stretched by what is left (``ftol`` 1e-12 s); an at-rest robot may
-    be early by up to the plan's tol and wait. Returns the moved answer and the t_r evaluations it
+    the object is, its approach stretched by what is left (``ftol`` :data:`MATCHED_FTOL`); an
+    at-rest robot may be early by up to the plan's tol and wait. Returns the moved answer and the t_r evaluations it
     cost (the answer unchanged if no such point is found nearby)."""
     am = scenario.arrival_model
     key = tuple(sol.details["curve_key"])

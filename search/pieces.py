@@ -187,12 +187,14 @@ def _memo_for(p: Piece, c1: float) -> Optional[_Memo]:
 
 def _outlook(p: Piece, c1: float, c2: float):
     """(lower bound [m] of the piece's first admissible point, search the start cell?, search
-    the end cell?) read off its table, or None if the piece cannot hold a catch (t_r
+    the end cell?, the first node the search needs (0: all; the node before the bracket's left
+    node where nothing earlier is admissible, the last node where only the end cell may be))
+    read off its table, or None if the piece cannot hold a catch (t_r
     quasi-convex on it: before its minimum t_o - t_r increases, so an admissible point before
     the first node needs t_r falling towards the start)."""
     xs, v = p.xs, p.values
     if not xs:
-        return (p.start_bound if p.start is None else p.start, True, True)
+        return (p.start_bound if p.start is None else p.start, True, True, 0)
     m = _memo_for(p, c1) if p.memo is not None else None
     if m is not None:
         h, prefix_max = m.h, m.prefix_max
@@ -200,22 +202,22 @@ def _outlook(p: Piece, c1: float, c2: float):
         lb0 = p.start_bound if p.start is None else p.start
         end_cell = p.end != xs[-1] and (len(xs) == 1 or h[-1] >= h[-2])
         if h[0] + c2m >= 0 or (p.start != xs[0] and (len(xs) == 1 or v[0] <= v[1])):
-            return (lb0, True, end_cell)
+            return (lb0, True, end_cell, 0)
         first_ok = bisect.bisect_left(prefix_max, -c2m)
         if first_ok < len(xs):
-            lb = xs[first_ok - 1]
+            lb, skip = xs[first_ok - 1], max(first_ok - 2, 0)
             if first_ok >= 3:  # an admissible dip at t_r's valley before the first admissible node?
                 dips = _prefix_dips(p, c1, c2, first_ok)
                 if dips and dips[0][1] < first_ok - 1:
-                    lb = xs[dips[0][0]] if dips[0][0] > 0 else lb0
-            return (lb, False, end_cell)
+                    lb, skip = (xs[dips[0][0]] if dips[0][0] > 0 else lb0), 0
+            return (lb, False, end_cell, skip)
         else:
             thresholds, first_cells = m.thresholds()
             k = bisect.bisect_right(thresholds, c2m)
             if k > 0:
                 i0 = first_cells[k - 1]
-                return (xs[i0] if i0 > 0 else lb0, False, end_cell)
-            return (xs[-1], False, True) if end_cell else None
+                return (xs[i0] if i0 > 0 else lb0, False, end_cell, 0)
+            return (xs[-1], False, True, len(xs) - 1) if end_cell else None
     g = [c1 * x + c2 - t for x, t in zip(xs, v)]
     # A cell between the piece's end and its outermost node (none if that end is a node).
     start_cell = g[0] >= 0 or (p.start != xs[0] and (len(xs) == 1 or v[0] <= v[1]))
@@ -223,19 +225,19 @@ def _outlook(p: Piece, c1: float, c2: float):
     first_ok = next((k for k, gk in enumerate(g) if gk >= 0), None)
     lb0 = p.start_bound if p.start is None else p.start
     if start_cell:
-        return (lb0, True, end_cell)
+        return (lb0, True, end_cell, 0)
     if first_ok is not None:
-        lb = xs[first_ok - 1]
+        lb, skip = xs[first_ok - 1], max(first_ok - 2, 0)
         if first_ok >= 3:  # an admissible dip at t_r's valley before the first admissible node?
             dips = dip_cells(xs[:first_ok], g[:first_ok], v[:first_ok])
             if dips and dips[0][1] < first_ok - 1:
-                lb = xs[dips[0][0]] if dips[0][0] > 0 else lb0
-        return (lb, False, end_cell)
+                lb, skip = (xs[dips[0][0]] if dips[0][0] > 0 else lb0), 0
+        return (lb, False, end_cell, skip)
     dips = dip_cells(xs, g, v)  # a dip narrower than the table's spacing may reach t_o
     if dips:
-        return (xs[dips[0][0]] if dips[0][0] > 0 else lb0, False, end_cell)
+        return (xs[dips[0][0]] if dips[0][0] > 0 else lb0, False, end_cell, 0)
     if end_cell:
-        return (xs[-1], False, True)
+        return (xs[-1], False, True, len(xs) - 1)
     return None
 
 
@@ -286,12 +288,17 @@ def earliest_on_pieces(pieces: Sequence[Piece], c1: float, c2: float, *, tol: fl
         phases.extend(["bracket"] * res.bracket_evaluations + ["search"] * (res.evaluations - res.bracket_evaluations))
         return res if res.kind != "none" and res.root is not None else None
 
-    for lb, _, _, p, (_, start_cell, end_cell) in plans:
+    for lb, _, _, p, (_, start_cell, end_cell, skip) in plans:
         if best is not None and lb >= best[0]:
             break
         known = dict(zip(p.xs, p.values))
         start = p.start
-        if start is None:
+        if skip:
+            # nothing admissible before node skip + 1 (and no dip: t_r quasi-convex on the
+            # piece): the search starts at node skip, keeping the node before the bracket that
+            # Newton's first step uses (the same search, without the nodes before)
+            start = p.xs[skip] if start is None else max(start, p.xs[skip])
+        elif start is None:
             if start_cell or not p.xs:
                 start, n = _edge(p.locate_start, known)
                 edge_evals += n
