@@ -146,8 +146,11 @@ class CandidatesMixin:
                     states[key] = self._jacobian_state(raws[i])
                 st = states[key]
                 qd = None if st is None else st[0].tolist()
-                if qd is not None and any(abs(x) > v for x, v in zip(qd, self._v_l)):
-                    qd = None
+                if qd is not None:
+                    for x, v in zip(qd, self._v_l):
+                        if x > v or -x > v:
+                            qd = None
+                            break
                 dur = math.inf if qd is None else state_duration_1(
                     self._q0_l, t, self._v0_l, qd, self._v_l, self._a_l, self._lo_l, self._hi_l)
                 if st is not None:

@@ -52,7 +52,8 @@ def jacobian_inverse(J: np.ndarray) -> np.ndarray | None:
         inv = np.linalg.inv(J)
     except np.linalg.LinAlgError:
         return None
-    if np.abs(J).sum(axis=0).max() * np.abs(inv).sum(axis=0).max() > SINGULAR_COND:
+    # the 1-norm condition number (max column sums; lists: NumPy's reductions cost more on 6 x 6)
+    if max(np.abs(J).sum(axis=0).tolist()) * max(np.abs(inv).sum(axis=0).tolist()) > SINGULAR_COND:
         return None
     return inv
 

@@ -22,10 +22,10 @@ from .hold import belt_twist, jacobian_inverse, target_state, target_velocities,
 from .timing.state import (
     _bounds_1,
     range_slack_1,
-    state_duration_1,
     state_duration_slope_1,
     state_durations,
     state_margin_1,
+    synchronised_1,
 )
 
 __all__ = ["MatchedMixin", "LONG_STRETCH"]
@@ -150,17 +150,17 @@ class MatchedMixin:
         if st is None:
             return 0.0, "the joint target is singular: no joint velocity moves the tool with the belt", None
         qd = st[0]
-        v = self._v
-        over = np.abs(qd) > v * (1 + 1e-7)
-        if over.any():
-            j = int(np.argmax(over))
-            return 0.0, (f"moving with the belt needs joint {self.robot.joint_names[j]!r} at {qd[j]:.6g} rad/s, "
-                         f"beyond its limit {v[j]:.6g} rad/s"), None
-        qd = np.clip(qd, -v, v)
-        q0, qf, v0, vf = self._q0_l, [float(x) for x in q_f], self._v0_l, qd.tolist()
+        vf = qd.tolist()
+        for j, (x, V) in enumerate(zip(vf, self._v_l)):
+            if abs(x) > V * (1 + 1e-7):
+                return 0.0, (f"moving with the belt needs joint {self.robot.joint_names[j]!r} at {x:.6g} rad/s, "
+                             f"beyond its limit {V:.6g} rad/s"), None
+        vf = [min(max(x, -V), V) for x, V in zip(vf, self._v_l)]
+        qd = np.array(vf)
+        q0, qf, v0 = self._q0_l, [float(x) for x in q_f], self._v0_l
         ds = [b - a for a, b in zip(q0, qf)]
         bounds = [_bounds_1(d, a, b, V, A) for d, a, b, V, A in zip(ds, v0, vf, self._v_l, self._a_l)]
-        fastest = state_duration_1(q0, qf, v0, vf, self._v_l, self._a_l)
+        fastest = synchronised_1(bounds)  # state_duration_1 without the range check
         if T > fastest + LONG_STRETCH:
             return None  # a stretch of minutes: Ruckig's own verdict (it may give up on it)
         blocked = any(b1 is not None and b1 < T < b2 for _, b1, b2 in bounds)

@@ -230,14 +230,11 @@ def _range_1(T: float, d: float, v0: float, vf: float, V: float, A: float) -> tu
     return lo, hi
 
 
-def state_duration_1(q_from: list, q_to: list, v_from: list, v_to: list, v_max: list, a_max: list,
-                     lower: list | None = None, upper: list | None = None, tol: float = 1e-9) -> float:
-    """:func:`state_durations` for one target, on plain lists (the same arithmetic)."""
-    n = len(q_from)
-    ds = [q_to[j] - q_from[j] for j in range(n)]
-    bounds = [_bounds_1(ds[j], v_from[j], v_to[j], v_max[j], a_max[j]) for j in range(n)]
+def synchronised_1(bounds: list) -> float:
+    """The synchronised duration from the joints' ``(t_min, blocked start, blocked end)``
+    (:func:`_bounds_1`): the largest t_min, moved past every blocked interval it falls in."""
     T = max(b[0] for b in bounds)
-    for _ in range(n + 1):
+    for _ in range(len(bounds) + 1):
         moved = T
         for _, b1, b2 in bounds:
             if b1 is not None and b1 < T < b2 and b2 > moved:
@@ -245,6 +242,16 @@ def state_duration_1(q_from: list, q_to: list, v_from: list, v_to: list, v_max: 
         if moved == T:
             break
         T = moved
+    return T
+
+
+def state_duration_1(q_from: list, q_to: list, v_from: list, v_to: list, v_max: list, a_max: list,
+                     lower: list | None = None, upper: list | None = None, tol: float = 1e-9) -> float:
+    """:func:`state_durations` for one target, on plain lists (the same arithmetic)."""
+    n = len(q_from)
+    ds = [q_to[j] - q_from[j] for j in range(n)]
+    bounds = [_bounds_1(ds[j], v_from[j], v_to[j], v_max[j], a_max[j]) for j in range(n)]
+    T = synchronised_1(bounds)
     if lower is not None:
         for j in range(n):
             reach = v_max[j] * T  # |p(t)| <= v_max t: joints this far inside their limits are clear
