@@ -18,6 +18,7 @@ the line moved sideways and the tool's yaw turned with it (:func:`object_conveyo
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from dataclasses import dataclass
@@ -27,10 +28,11 @@ import numpy as np
 from intercept.exceptions import InvalidScenario
 
 from ._checks import float_vector, show_value
-from .conveyor import H_LIMIT, YAW_LIMIT, Conveyor, bounded_real
+from .conveyor import CELL_LIMIT, GRASP_YAW_LIMIT, H_LIMIT, YAW_LIMIT, Conveyor, bounded_real
 
 __all__ = ["Cell", "MAX_RELEASE", "CELL_KEYS", "object_conveyor", "lateral_direction", "carry_duration",
-           "carry_durations"]
+           "carry_durations", "moving_carry_durations",
+           "moving_carry_duration"]
 
 #: Longest release time [s] a cell may ask for.
 MAX_RELEASE = 60.0
@@ -106,7 +108,23 @@ def object_conveyor(conveyor: Conveyor, offset: float = 0.0, yaw: float = 0.0) -
     if offset == 0.0 and yaw == 0.0:
         return conveyor
     origin = conveyor.origin + offset * lateral_direction(conveyor)
-    return dataclasses.replace(conveyor, origin=origin, grasp_yaw=conveyor.grasp_yaw + yaw)
+    new_yaw = conveyor.grasp_yaw + yaw
+    if (type(conveyor) is not Conveyor or not np.all(np.abs(origin) <= CELL_LIMIT)
+            or not abs(new_yaw) <= GRASP_YAW_LIMIT):
+        return dataclasses.replace(conveyor, origin=origin, grasp_yaw=new_yaw)  # validated: the error names it
+    # the other fields are the validated belt's: only the origin, the yaw and the grasp frame change
+    # (the frame as Conveyor.__post_init__ makes it; tests/test_stream_io.py checks the two agree)
+    out = copy.copy(conveyor)
+    d = conveyor.direction
+    c, s = math.cos(new_yaw), math.sin(new_yaw)
+    x_axis = c * d + s * np.array([-d[1], d[0], 0.0])  # z x d
+    rotation = np.array([[x_axis[0], x_axis[1], 0.0], [x_axis[1], -x_axis[0], 0.0], [x_axis[2], 0.0, -1.0]])
+    for arr in (origin, rotation):
+        arr.setflags(write=False)
+    object.__setattr__(out, "origin", origin)
+    object.__setattr__(out, "grasp_yaw", float(new_yaw))
+    object.__setattr__(out, "_rotation", rotation)
+    return out
 
 
 # ---------------------------------------------------------------------------------- carry
@@ -139,3 +157,42 @@ def carry_durations(law, T: np.ndarray, place) -> np.ndarray:
 
         return np.asarray(trapezoid_time(np.asarray(place, dtype=float) - T, law.v_max, law.a_max)).max(axis=1)
     return np.array([float(law.duration(row, place)) for row in T])
+
+
+def moving_carry_durations(law, QH: np.ndarray, QDH: np.ndarray, place, robot) -> np.ndarray:
+    """:func:`carry_duration` from each moving state ``(QH[i], QDH[i])`` (rows; NaN rows: inf) to
+    the place at rest within the robot's position limits [s]: an acceleration-limited law in
+    closed form, vectorised (:func:`~intercept.models.timing.state.state_durations`, Ruckig's
+    second-order profiles and their position ranges); under jerk limits one Ruckig call per row.
+    Velocities beyond the limits: inf."""
+    QH, QDH = np.asarray(QH, dtype=float), np.asarray(QDH, dtype=float)
+    out = np.full(len(QH), math.inf)
+    with np.errstate(invalid="ignore"):
+        fine = np.all(np.isfinite(QH), axis=1) & np.all(np.isfinite(QDH), axis=1)
+        fine &= np.all(np.abs(QDH) <= np.asarray(law.v_max), axis=1)
+    if not fine.any():
+        return out
+    if getattr(law, "jerk_limited", True):
+        out[fine] = [carry_duration(law, q, place, v, robot) for q, v in zip(QH[fine], QDH[fine])]
+        return out
+    from .timing.state import state_durations
+
+    place = np.asarray(place, dtype=float)
+    out[fine] = state_durations(QH[fine], place[None, :], np.zeros((1, place.size)), QDH[fine], law.v_max,
+                                law.a_max, robot.q_lower, robot.q_upper)
+    return out
+
+
+def moving_carry_duration(law, q, v, place, robot) -> float:
+    """:func:`moving_carry_durations` of one state (the scalar closed form; Ruckig under jerk
+    limits)."""
+    q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v)) and np.all(np.abs(v) <= np.asarray(law.v_max))):
+        return math.inf
+    if getattr(law, "jerk_limited", True):
+        return carry_duration(law, q, place, v, robot)
+    from .timing.state import state_duration_1
+
+    n = len(q)
+    return state_duration_1(q.tolist(), [float(x) for x in place], v.tolist(), [0.0] * n, np.asarray(law.v_max).tolist(),
+                            np.asarray(law.a_max).tolist(), robot.q_lower.tolist(), robot.q_upper.tolist())

@@ -33,8 +33,8 @@ from intercept.search.roots import nonnegative_end
 
 from .analytic_ik import branch_name
 from .arrival_table import DIRECTIONS, TWO_PI
-from .cell import carry_duration, carry_durations
-from .tracking import hold_end_states
+from .cell import carry_duration, carry_durations, moving_carry_duration, moving_carry_durations
+from .tracking import HoldCurves, hold_end_states
 
 __all__ = ["PickModel", "PickPoint", "GRID_STEP"]
 
@@ -91,6 +91,10 @@ class PickModel:
         self.hold = float(scenario.grasp_hold)
         self.release = float(release)
         self.matched = scenario.catch == "velocity-matched"
+        #: the class's located hold limits (velocity-matched, no jerk limits): they certify a
+        #: catch's hold exactly (as plan() does); under jerk limits the hold is screened at
+        #: HOLD_SCREEN_STEP samples and the executed one checked at every 4 ms sample
+        self.holds = None
         self.c1 = 1.0 / conv.speed
         self.evaluations = 0  # t_r point evaluations (IK of every branch each), grid included
         n = max(3, int(math.ceil((conv.s_max - conv.s_min) / step - 1e-9)) + 1)
@@ -98,10 +102,15 @@ class PickModel:
         self.nodes = s
         Q, L, own = scenario.ik.solve_flat(s)
         self.evaluations += n
+        if self.matched and not self.law.jerk_limited:
+            self.holds = HoldCurves(scenario, grid=(s, Q, L, own))
         rows = self._empty()
-        if len(Q):
-            T, Lc, dcode, dur, r = am.candidates(Q, L)
-            node = own[r]
+        sol = np.arange(len(Q))
+        if self.matched:  # catches whose hold ends inside the window (the nodes past it serve the holds)
+            sol = sol[s[own] + conv.speed * self.hold <= conv.s_max + 1e-12]
+        if len(sol):
+            T, Lc, dcode, dur, r = am.candidates(Q[sol], L[sol])
+            node = own[sol[r]]
             keep = np.isfinite(dur)
             T, Lc, dcode, dur, node = T[keep], Lc[keep], dcode[keep], dur[keep], node[keep]
             rows = self._with_carry(s, T, Lc, dcode, dur, node)
@@ -121,6 +130,13 @@ class PickModel:
         QDH = np.full(T.shape, np.nan)
         if not self.matched:
             C = carry_durations(self.law, T, self.place)
+        elif self.holds is not None:
+            hc = self.holds
+            n0 = hc.evaluations
+            rows = np.nonzero(hc.certified_rows(xs, T, Lc))[0]
+            QH, QDH = hc.end_states(xs, T, Lc, rows)
+            self.evaluations += hc.evaluations - n0
+            C = moving_carry_durations(self.law, QH, QDH, self.place, self.robot)
         else:
             C = np.full(len(T), math.inf)
             xs_h = xs + self.conveyor.speed * self.hold
@@ -199,8 +215,15 @@ class PickModel:
 
     # ------------------------------------------------------------------ exact evaluations
     def _hold_end(self, x: float, q, key):
-        """The hold's end state from the catch ``q`` at ``x`` (its end only: the executed catch's
-        hold is checked at every sample by the caller)."""
+        """The hold's end state from the catch ``q`` at ``x``: certified by the hold limits
+        (:attr:`holds`), or under jerk limits its end only (the executed catch's hold is checked
+        at every sample by the caller)."""
+        if self.holds is not None:
+            hc = self.holds
+            n0 = hc.evaluations
+            st = hc.end_state(x, q, key[0]) if hc.certified(x, q, key[0]) else None
+            self.evaluations += hc.evaluations - n0
+            return (None, None) if st is None else st
         st, spent = hold_end_states(self.scenario, np.asarray(q, dtype=float)[None, :], np.array([key[0]]),
                                     np.array([x]), np.array([x + self.conveyor.speed * self.hold]),
                                     step=math.inf, check_start=True)
@@ -220,7 +243,7 @@ class PickModel:
             qh, qdh = self._hold_end(x, q, key)
             if qh is None:
                 return None
-            c = carry_duration(self.law, qh, self.place, qdh, self.robot)
+            c = moving_carry_duration(self.law, qh, qdh, self.place, self.robot)
         else:
             c = carry_duration(self.law, q, self.place, None, self.robot)
         if not math.isfinite(c):

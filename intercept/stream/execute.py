@@ -6,12 +6,18 @@ executed is checked again here, with the timing law and the motions the controll
 * at rest: the approach's minimum time from the start state (the law's own ``duration``) ends
   no later than the object's arrival at the catch point;
 * velocity-matched: the approach to the grasp *state* stretched to end exactly at the catch
-  (:func:`~intercept.models.trajectory.matched_approach`: within the joint limits, or started
-  later), the hold followed on the belt at 4 ms samples within every limit and the tracking
-  window (:func:`~intercept.models.tracking.hold_path`: the catch configuration's IK along the
-  belt, or the walk of :func:`~intercept.models.hold.follow_belt` for a numeric IK);
+  (within the joint limits, or started later), judged in closed form by the arrival model's
+  ``approach_check`` (an acceleration-limited law), else by Ruckig's trajectory
+  (:func:`~intercept.models.trajectory.matched_approach`); the hold inside the tracking window
+  and every limit: certified by the located hold limits of its IK curve
+  (:class:`~intercept.models.tracking.HoldCurves`, as ``plan()`` certifies its catches), else
+  (under jerk limits, or outside them) followed on the belt at 4 ms samples
+  (:func:`~intercept.models.tracking.hold_path`: the catch configuration's IK along the belt, or
+  the walk of :func:`~intercept.models.hold.follow_belt` for a numeric IK, the jerk between
+  samples included);
 * the carry from the end of the hold to the place at rest has a finite minimum time (from a
-  moving state: its fastest motion within the position limits).
+  moving state: its fastest motion within the position limits; in closed form for an
+  acceleration-limited law).
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ import math
 
 import numpy as np
 
-from intercept.models.cell import carry_duration
+from intercept.models.cell import carry_duration, moving_carry_duration
 
 __all__ = ["check_pick", "EARLY_TOL"]
 
@@ -53,15 +59,30 @@ def check_pick(model, point, c2: float, t: float, scenario, law) -> dict | None:
 
         if not catch - t >= point.approach - EARLY_TOL:
             return None
-        traj, delay, why, qd_f = matched_approach(start, q, max(catch - t, point.approach))
-        if why or traj is None:
+        T = max(catch - t, point.approach)
+        quick = model.am.approach_check(q, T)  # closed form (no jerk limits), else Ruckig's trajectory
+        if quick is not None:
+            delay, why, qd_f = quick
+        else:
+            traj, delay, why, qd_f = matched_approach(start, q, T)
+            why = why or ("" if traj is not None else "no trajectory")
+        if why or qd_f is None:
             return None
-        j_max = robot.j_max if start.timing == "ruckig" else None
-        why, samples = hold_path(start, q, point.key[0], s, hold, j_max)
-        if why:
-            return None
-        q_h, qd_h = samples[1][-1], samples[2][-1]
-        c = carry_duration(law, q_h, model.place, qd_h, robot)
+        holds = model.holds
+        if holds is not None and holds.certified(s, q, point.key[0]):
+            # certified by the located hold limits of its curve, as plan() certifies: its end state
+            st = holds.end_state(s, q, point.key[0])
+            if st is None:
+                return None
+            q_h, qd_h = st
+            c = moving_carry_duration(law, q_h, qd_h, model.place, robot)
+        else:
+            j_max = robot.j_max if start.timing == "ruckig" else None
+            why, samples = hold_path(start, q, point.key[0], s, hold, j_max)
+            if why:
+                return None
+            q_h, qd_h = samples[1][-1], samples[2][-1]
+            c = carry_duration(law, q_h, model.place, qd_h, robot)
         out.update(arrival=catch, approach_time=point.approach, delay=float(delay), q_hold=q_h, qd_hold=qd_h,
                    qd_catch=qd_f)
     if not math.isfinite(c):
