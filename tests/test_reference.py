@@ -231,9 +231,10 @@ MISSED_STRETCH = {  # random 910, rule velocity-matched/trapezoid, #5 (the objec
     "swivel": "any", "branch": "any", "timing": "trapezoid", "catch": "velocity-matched", "grasp_hold": 0.0}
 
 
-@pytest.mark.xfail(strict=True, reason="velocity-matched: a 7.2 mm stretch of curve (front/up/noflip, ccw) lying "
-                   "between two 1 cm table nodes has no piece, so the catch waits 7 mm later at the next piece's edge")
 def test_a_velocity_matched_stretch_between_two_table_nodes_is_caught():
+    # a 7.2 mm stretch of curve (front/up/noflip, ccw) between two 1 cm table nodes: at one node the
+    # belt's velocity needs too much of a joint, at the other a joint is past its limit (an island
+    # found from the limit edge, models/islands.py _matched_limit_islands)
     sc = Scenario.from_dict(MISSED_STRETCH)
     ref = reference(sc)
     assert ref.admissible(-0.3475) and not ref.admissible(-0.3478)  # the earliest catch: near -0.34762 m
