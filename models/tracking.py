@@ -261,23 +261,45 @@ class HoldCurves:
         self._curves: dict = {}
         self._rev = np.asarray(robot.revolute, dtype=bool)
 
-    def _solutions(self, ends: np.ndarray):
-        """IK at the belt points ``ends``: ``(Q, L, own)``, from the grid where they are its nodes."""
+    def _sources(self, x_end: np.ndarray, labels: np.ndarray):
+        """Per end point ``x_end[i]`` the IK solution of ``labels[i]`` there: ``(Q, src)``, ``src[i]``
+        its row of ``Q`` (-1: none). From the pick model's grid where the points are its nodes
+        (a table per node and label), else one vectorised IK call."""
+        labels = np.asarray(labels, dtype=np.int64)
         if self._grid is not None:
             s0, h, n, Q, L, own = self._grid
-            f = (ends - s0) / h
+            f = (x_end - s0) / h
             idx = np.rint(f)
-            if np.all(np.abs(f - idx) <= 1e-9 * max(1.0, n)) and idx.min() >= 0 and idx.max() <= n - 1:
-                if self._grid_rows is None:  # per grid node the rows of its solutions
-                    self._grid_rows = np.searchsorted(own, np.arange(n + 1))
-                at = self._grid_rows
-                idx = idx.astype(int)
-                parts = [np.arange(at[i], at[i + 1]) for i in idx.tolist()]
-                rows = np.concatenate(parts) if parts else np.zeros(0, dtype=int)
-                owner = np.repeat(np.arange(len(idx)), [len(p) for p in parts])
-                return Q[rows], L[rows], owner
+            if (len(Q) and np.all(np.abs(f - idx) <= 1e-9 * max(1.0, n)) and idx.min() >= 0
+                    and idx.max() <= n - 1):
+                if self._grid_rows is None:  # (node, label) -> the first solution's row
+                    lab0 = int(L.min())
+                    table = np.full((n, int(L.max()) - lab0 + 1), -1, dtype=np.int64)
+                    r = np.arange(len(L))[::-1]
+                    table[own[r], L[r] - lab0] = r
+                    self._grid_rows = (table, lab0)
+                table, lab0 = self._grid_rows
+                col = labels - lab0
+                inside = (col >= 0) & (col < table.shape[1])
+                src = np.full(len(labels), -1, dtype=np.int64)
+                src[inside] = table[idx.astype(np.int64)[inside], col[inside]]
+                return Q, src
+        ends, at = np.unique(x_end, return_inverse=True)
         self.evaluations += len(ends)
-        return self.ik.solve_flat(ends)
+        Q, L, own = self.ik.solve_flat(ends)
+        src = np.full(len(labels), -1, dtype=np.int64)
+        if not len(Q):
+            return Q, src
+        lab_min = int(min(L.min(), labels.min()))
+        span = int(max(L.max(), labels.max())) - lab_min + 1
+        keys = own.astype(np.int64) * span + (L - lab_min)
+        order = np.argsort(keys, kind="stable")  # the first solution of each (point, label)
+        sk = keys[order]
+        want = np.asarray(at).reshape(-1).astype(np.int64) * span + (labels - lab_min)
+        pos = np.minimum(np.searchsorted(sk, want), len(sk) - 1)
+        hit = sk[pos] == want
+        src[hit] = order[pos[hit]]
+        return Q, src
 
     def curve(self, label: int):
         """The :class:`~intercept.models.hold_limits.CurveLimits` of ``label`` (None: no solution
@@ -357,20 +379,9 @@ class HoldCurves:
         rows = np.asarray(rows, dtype=int)
         if not len(rows):
             return QH, QDH
-        ends, at = np.unique(xs[rows] + self.travel, return_inverse=True)
-        Q, L, own = self._solutions(ends)
-        if not len(Q):
-            return QH, QDH
-        # the first solution of each (end point, label): keys sorted stably, looked up
-        lab_min = int(min(L.min(), labels[rows].min()))
-        span = int(max(L.max(), labels[rows].max())) - lab_min + 1
-        keys = own.astype(np.int64) * span + (L - lab_min)
-        order = np.argsort(keys, kind="stable")
-        sk = keys[order]
-        want = np.asarray(at).reshape(-1).astype(np.int64) * span + (labels[rows] - lab_min)
-        pos = np.minimum(np.searchsorted(sk, want), len(sk) - 1)
-        found = sk[pos] == want
-        rows, src = rows[found], order[pos[found]]
+        Q, src = self._sources(xs[rows] + self.travel, labels[rows])
+        found = src >= 0
+        rows, src = rows[found], src[found]
         if not len(rows):
             return QH, QDH
         uniq, inv = np.unique(src, return_inverse=True)
