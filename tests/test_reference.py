@@ -272,6 +272,50 @@ def test_a_hold_from_the_exact_edge_of_a_piece_is_caught():
     assert sol.found and sol.s <= 0.21223, sol.s  # the planner answers 0.213194 (the first node)
 
 
+LABEL_SWITCH_HOLDS = {  # found by a larger run of the hold check above (seeds 2300-2324, 200 scenarios: 3 misses)
+    "random-2305-5": ({"name": "random-2305-5", "robot": "irb120",
+                       "q0": [-2.7411681378581028, -0.799528406388837, 0.033408801204733996, -1.244253266936317,
+                              1.3831279936510303, -3.3301344332587055],
+                       "t_now": 0.06909700819588577,
+                       "conveyor": {"origin": [-0.0370924347290137, 0.16232925148838057, 0.03380288537904194],
+                                    "direction": [0.9862969531034532, 0.16497975723962227, 0.0],
+                                    "speed": 0.8258741152376758, "window": [-0.03326818563701661, 0.6392185339175313],
+                                    "grasp_height": 0.084580355469674, "grasp_yaw": 1.265998453287478},
+                       "object": {"s_detect": -2.22985137764933, "t_detect": 0.0},
+                       "swivel": "ccw", "branch": "any", "timing": "trapezoid", "catch": "velocity-matched",
+                       "grasp_hold": 0.2}, 0.1433, 0.2139),
+    "random-2302-7": ({"name": "random-2302-7", "robot": "irb120",
+                       "q0": [-2.3134900525061206, 1.6179916546145021, -0.28715110241944264, -1.0165225621720415,
+                              -1.8171185618352648, 4.062817914386491],
+                       "t_now": 0.48584286313358965,
+                       "conveyor": {"origin": [0.2536502527085043, 0.03104001124771159, -0.16823209764972064],
+                                    "direction": [-0.5151781458409386, 0.8570831220178663, 0.0],
+                                    "speed": 0.3105587469486027, "window": [-0.39654477997748194, -0.027278035955901447],
+                                    "grasp_height": 0.14022259579990728, "grasp_yaw": -1.3689488611975558},
+                       "object": {"s_detect": -1.0745312967681717, "t_detect": 0.0},
+                       "swivel": "any", "branch": "start", "timing": "trapezoid", "catch": "velocity-matched",
+                       "grasp_hold": 0.2}, -0.1334, -0.1171),
+}
+
+
+@pytest.mark.xfail(strict=True, reason="velocity-matched with a hold: the hold limits follow one IK branch label "
+                   "(models/hold_limits.py); where the label's solution switches configuration between two table nodes "
+                   "(a jump > pi/2, while the tracking path itself continues) the whole cell and the node after it count "
+                   "as violating, so earlier catches whose hold is clear are refused")
+@pytest.mark.parametrize("name", sorted(LABEL_SWITCH_HOLDS))
+def test_a_hold_across_a_branch_label_switch_is_allowed(name):
+    from intercept.models.hold import hold_violation
+
+    d, x, planned = LABEL_SWITCH_HOLDS[name]
+    sc = Scenario.from_dict(d)
+    arr = sc.robot_arrival(x)
+    assert arr.reachable and arr.time <= sc.object_arrival_time(x)  # the robot is there early
+    assert not hold_violation(sc.robot, sc.conveyor, arr.q, x, 0.2)  # the walked hold is clear
+    assert reference(sc).admissible(x)
+    sol = plan(sc)
+    assert sol.found and sol.s <= x + 1e-9, (sol.s, planned)  # the planner answers ``planned``
+
+
 # ---------------------------------------------------------------------------------- the repro numbers
 QUOTED = {  # the numbers tests/data/repro/README.md and the tests quote: (s, catch time, t_r), decimals
     "d1-reach-edge": ((-0.447195, 1.528049, 0.697840), 6),
