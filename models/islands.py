@@ -157,9 +157,11 @@ class IslandsMixin(EdgesMixin):
         limits the belt's velocity, or the fastest motion to it, breaks a limit). The curve may
         exist between that velocity-matched edge and the limit edge: located from the limit
         edge (regula falsi on the slack), checked there, and its other end by regula falsi on
-        the velocity-matched margin (else bisection on "the curve exists"). A piece lying wholly
-        between two velocity-matched edges in one cell, with the slack >= 0 at both nodes, is not
-        sought. Returns the pieces and the evaluations spent."""
+        the velocity-matched margin (else bisection on "the curve exists"). Not sought where the
+        belt's velocity needs too much of a joint at the node inside the limits and a linear
+        trend between the nodes with half as much again keeps it so (the rule of the slack
+        islands), nor a piece lying wholly between two velocity-matched edges in one cell with
+        the slack >= 0 at both nodes. Returns the pieces and the evaluations spent."""
         out, spent = [], 0
         s = table.s
         have = {(p.key, p.first) for p in pieces if p.island}
@@ -178,6 +180,9 @@ class IslandsMixin(EdgesMixin):
                     continue
                 inside, outside = (i, i + 1) if pos[i] else (i + 1, i)
                 q_in, q_out = raw[inside].tolist(), raw[outside].tolist()
+                m_in, m_out = self._node_margin(q_in, key[1]), self._node_margin(q_out, key[1])
+                if m_in < 0.0 and m_in + 1.5 * abs(m_in - m_out) < 0.0:
+                    continue  # the belt's velocity or the fastest motion to it is out all across the cell
                 held = self._best_held(q_in, key[1])
                 x_e, n = self._limit_root(key, float(s[inside]), float(s[outside]), held, EDGE_XTOL, q_in, q_out)
                 spent += n
@@ -197,6 +202,24 @@ class IslandsMixin(EdgesMixin):
                 lo_x, hi_x = sorted((x_m, x_e))
                 out.append(Piece(key, i, i, i, i + 1, lo_x, hi_x, 0.5 * (lo_x + hi_x)))
         return out, spent
+
+    def _node_margin(self, q, direction: str) -> float:
+        """The velocity-matched part of the margin at a raw solution ``q`` on its default 2*pi
+        multiples: ``1 - max |qd_j| / v_max_j`` of the joint velocity moving the tool with the
+        belt, and the position-range slack of the fastest motion to that state (one Jacobian,
+        no IK; -inf where singular)."""
+        from .hold import target_velocity  # (hold.py imports the table's constants)
+        from .timing.state import state_margin_1
+
+        qd = target_velocity(self.robot, self.conveyor, q)
+        if qd is None:
+            return -math.inf
+        qd = qd.tolist()
+        vs = min(1.0 - abs(a) / v for a, v in zip(qd, self._v_l))
+        target = [v + TWO_PI * k if r else v for v, k, r in zip(q, self._best_held(q, direction), self._rev_l)]
+        vf = [min(max(a, -v), v) for a, v in zip(qd, self._v_l)]
+        _, rs = state_margin_1(self._q0_l, target, self._v0_l, vf, self._v_l, self._a_l, self._lo_l, self._hi_l)
+        return min(vs, rs)
 
     def _best_held(self, q, direction: str) -> list:
         """The 2*pi multiples :meth:`slack` takes by default for a raw solution (each joint's
