@@ -26,8 +26,8 @@ __all__ = ["tracking_state", "tracking_states", "hold_path", "hold_end_states", 
 
 #: Belt travel [m] between the samples at which a hold is screened on a pick model's grid (jerk limits).
 HOLD_SCREEN_STEP = 0.02
-#: Spacing [m] of the nodes on which :class:`HoldCurves` locates a class's hold limits (the
-#: arrival table's at rest; the limits themselves are located to 1e-9 m between them).
+#: Largest spacing [m] of the nodes on which :class:`HoldCurves` locates a class's hold limits
+#: (the arrival table's at rest; the limits themselves are located to 1e-9 m between them).
 HOLD_GRID_STEP = 0.03
 
 
@@ -81,10 +81,6 @@ def tracking_state(robot, conveyor, q, twist=None):
     if not (np.all(np.isfinite(QD)) and np.all(np.isfinite(QDD))):
         return None
     return QD[0], QDD[0]
-
-
-def _continued(raw, q_prev, rev):
-    return np.where(rev, raw + TWO_PI * np.round((q_prev - raw) / TWO_PI), raw)
 
 
 def hold_path(scenario, q, label: int, s: float, hold: float, j_max=None, tol: float = 1e-6):
@@ -223,8 +219,9 @@ def hold_end_states(scenario, T: np.ndarray, labels: np.ndarray, xs: np.ndarray,
 
 class HoldCurves:
     """The located hold limits of one object class (a scenario's grasp line): per IK label a
-    :class:`~intercept.models.hold_limits.CurveLimits` on nodes :data:`HOLD_GRID_STEP` apart
-    (built when a catch on that curve is first asked about), which certify a velocity-matched
+    :class:`~intercept.models.hold_limits.CurveLimits` on nodes at most :data:`HOLD_GRID_STEP`
+    apart (given a pick model's uniform ``grid`` ``(s, Q, L, own)``, every k-th of its nodes and
+    their solutions; built when a catch on that curve is first asked about), which certify a velocity-matched
     catch's hold exactly as ``plan()`` does (every point of ``[s, s + v hold]`` within the joint
     position limits, ``|qd| <= v_max``, ``|qdd| <= a_max``, the branch followed, inside the
     tracking window; not under jerk limits: the jerk between samples needs the walk). The hold's
