@@ -10,7 +10,10 @@ catch's target adds to ``q`` (its representative) do, and they enter the positio
 :class:`CurveLimits` tabulates one curve on the arrival table's nodes and locates, exactly
 (Illinois regula falsi to 1e-9 m on the continuous slack, evaluated by IK at the point), the
 stretches where ``|qd| > v_max`` or ``|qdd| > a_max`` (or the branch cannot be followed: no
-solution, a jump), and per set of multiples where a joint leaves its position limits. Cells whose
+solution, or its solution switches configuration inside a cell, the wrist passing close to a
+singularity: each side is followed up to the switch, less the micrometres where the tracking
+acceleration peaks, found by samples at doubling distances; no hold crosses a switch), and per
+set of multiples where a joint leaves its position limits. Cells whose
 nodes are clear but whose slack comes close to 0 for its curvature are sampled inside first (a
 violation narrower than that screening misses is the method's limit). The catch points whose
 whole hold stays clear follow by eroding the clear set by the hold's travel
@@ -39,6 +42,7 @@ XTOL = 1e-9  # [m]: stretch ends are located to this
 JUMP = 0.5 * math.pi  # a change this large between nodes: the branch is not followed across
 SUBSAMPLES = 8  # points inside a screened cell
 MARGIN = 1e-3  # relative slack a clear cell must keep besides its curvature allowance
+NEAR_SWITCH = 4.0  # the violating stretch at a switch: this many times the first clear sample's distance
 
 #: Curves whose hold limits are kept (robots x belts x IK branches).
 CACHE_SIZE = 256
@@ -81,12 +85,22 @@ class CurveLimits:
         total = np.cumsum(step, axis=0)
         last_reset = np.maximum.accumulate(np.where(pair, 0, np.arange(n)))
         q = raw + TWO_PI * (total - total[last_reset])
-        self.q = q
-        self.ok = ok.copy()
         with np.errstate(invalid="ignore"):
             jump = np.zeros(n, dtype=bool)
             jump[1:] = pair[1:] & (np.max(np.abs(q[1:] - q[:-1]), axis=1) > JUMP)
-        self.ok[jump] = False  # a jump: not followed across
+        if jump.any():
+            # the branch's solution switches configuration inside a cell (the wrist passing close
+            # to a singularity, its label going over to the other representation): not followed
+            # across; the node after it starts a new run, unwrapped afresh
+            pair &= ~jump
+            step[jump] = 0.0
+            total = np.cumsum(step, axis=0)
+            last_reset = np.maximum.accumulate(np.where(pair, 0, np.arange(n)))
+            q = raw + TWO_PI * (total - total[last_reset])
+        self.q = q
+        self.ok = ok.copy()
+        self._jumps = np.nonzero(jump)[0].tolist()  # node i: a switch in the cell (i - 1, i)
+        self._switches: dict = {}
         self.slack = np.full(n, -np.inf)
         idx = np.nonzero(self.ok)[0]
         if idx.size:
@@ -155,9 +169,10 @@ class CurveLimits:
                 d2[1:-1] = np.abs(f[:-2] - 2.0 * f[1:-1] + f[2:])
                 d2[0], d2[-1] = d2[1], d2[-2]
         extra = []
+        jumps = set(self._jumps)
         for i in range(n - 1):
             a, b = f[i], f[i + 1]
-            if not (a >= 0.0 and b >= 0.0):
+            if not (a >= 0.0 and b >= 0.0) or (i + 1) in jumps:
                 continue
             allowance = max(d2[i], d2[i + 1]) + MARGIN
             if min(a, b) < allowance:
@@ -181,7 +196,64 @@ class CurveLimits:
             x1 = xs[j] if j == m - 1 else self._root(xs[j + 1], fs[j + 1], xs[j], fs[j], near[j + 1], f_at)
             bad.append((min(x0, xs[i]), max(x1, xs[j])))
             i = j + 1
+        for i in self._jumps:  # each run followed up to its switch: the cell's rest is off the curve
+            x0, x1 = self.switch(i)
+            u = self._near_switch(f_at, i - 1, x0, float(s[i - 1])) if f[i - 1] >= 0.0 else x0
+            w = self._near_switch(f_at, i, x1, float(s[i])) if f[i] >= 0.0 else x1
+            bad.append((min(u, x0), max(w, x1)))
         return merge(bad)
+
+    @staticmethod
+    def _near_switch(f_at, near: int, x_edge: float, x_node: float) -> float:
+        """How far from a switch at ``x_edge`` towards its run's node ``x_node`` the run breaks
+        a limit (``f < 0``): the path passes close to a singularity there, where the velocities
+        and accelerations peak within micrometres and their values are noisy, so ``f`` is
+        sampled at distances doubling from :data:`XTOL`; ``NEAR_SWITCH`` times the distance of the
+        sample after the last violating one (``x_node`` if none after it is clear; ``x_edge`` if
+        none violates)."""
+        sign = 1.0 if x_node > x_edge else -1.0
+        span = abs(x_node - x_edge)
+        last_bad, nxt = None, None
+        d = XTOL
+        while d < span:
+            if f_at(x_edge + sign * d, near) < 0.0:
+                last_bad, nxt = d, None
+            elif last_bad is not None and nxt is None:
+                nxt = d
+            d *= 2.0
+        if last_bad is None:
+            return x_edge
+        if nxt is None:
+            return x_node
+        # not a root next to the peak: the values there vary within nanometres (seen: violating
+        # samples up to 1.6 um from a switch whose doubling samples were clear from 1 um on), so
+        # the stretch is taken out to NEAR_SWITCH times the first clear sample's distance
+        return x_edge + sign * min(NEAR_SWITCH * nxt, span)
+
+    def switch(self, i: int) -> tuple[float, float]:
+        """``(x0, x1)`` [m] of the switch in the cell before node ``i`` (one of the jumps): the
+        last point the run of node ``i - 1`` reaches and the first the run of node ``i`` does (to
+        :data:`XTOL`, by bisection on :meth:`point`)."""
+        hit = self._switches.get(i)
+        if hit is None:
+            a, b = float(self.s[i - 1]), float(self.s[i])
+            g, h = a, b  # the left run: on at g, off at h
+            while h - g > XTOL:
+                m = 0.5 * (g + h)
+                if self.point(m, i - 1) is not None:
+                    g = m
+                else:
+                    h = m
+            x0 = g
+            g, h = b, a  # the right run: on at g, off at h
+            while g - h > XTOL:
+                m = 0.5 * (g + h)
+                if self.point(m, i) is not None:
+                    g = m
+                else:
+                    h = m
+            hit = self._switches[i] = (x0, g)
+        return hit
 
     @staticmethod
     def _root(x_good: float, f_good: float, x_bad: float, f_bad: float, near: int, f_at) -> float:
@@ -222,7 +294,8 @@ class CurveLimits:
         return hit
 
     def allowed(self, shift: np.ndarray, travel: float, s_max: float) -> list:
-        """Catch points ``s`` [m] whose hold ``[s, s + travel]`` stays clear with ``shift``."""
+        """Catch points ``s`` [m] whose hold ``[s, s + travel]`` stays clear with ``shift`` (a
+        hold does not cross a switch of :attr:`_jumps`)."""
         from .hold import hold_intervals
 
         bad = merge(self.va_bad() + self.pos_bad(shift))
@@ -255,7 +328,9 @@ class CurveLimits:
         """:meth:`allowed` for a catch at ``x`` [m] with the joint target ``target`` (its 2*pi
         multiples relative to the curve there); [] where the curve has no solution at ``x``."""
         i = int(np.clip(np.searchsorted(self.s, x), 0, len(self.s) - 1))
-        if i > 0 and abs(self.s[i - 1] - x) < abs(self.s[i] - x):
+        if i in self._jumps and self.s[i - 1] < x < self.s[i]:
+            i = i - 1 if x <= self.switch(i)[0] else i  # the run on x's side of the switch
+        elif i > 0 and abs(self.s[i - 1] - x) < abs(self.s[i] - x):
             i -= 1
         if not self.ok[i]:
             return []

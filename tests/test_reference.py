@@ -272,7 +272,7 @@ def test_a_hold_from_the_exact_edge_of_a_piece_is_caught():
     assert sol.found and sol.s <= 0.21223, sol.s  # the planner answers 0.213194 (the first node)
 
 
-LABEL_SWITCH_HOLDS = {  # found by a larger run of the hold check above (seeds 2300-2324, 200 scenarios: 3 misses)
+LABEL_SWITCH_HOLDS = {  # found by a larger run of the hold check above (seeds 2300-2324, 200 scenarios)
     "random-2305-5": ({"name": "random-2305-5", "robot": "irb120",
                        "q0": [-2.7411681378581028, -0.799528406388837, 0.033408801204733996, -1.244253266936317,
                               1.3831279936510303, -3.3301344332587055],
@@ -298,22 +298,46 @@ LABEL_SWITCH_HOLDS = {  # found by a larger run of the hold check above (seeds 2
 }
 
 
-@pytest.mark.xfail(strict=True, reason="velocity-matched with a hold: the hold limits follow one IK branch label "
-                   "(models/hold_limits.py); where the label's solution switches configuration between two table nodes "
-                   "(a jump > pi/2, while the tracking path itself continues) the whole cell and the node after it count "
-                   "as violating, so earlier catches whose hold is clear are refused")
-@pytest.mark.parametrize("name", sorted(LABEL_SWITCH_HOLDS))
-def test_a_hold_across_a_branch_label_switch_is_allowed(name):
+def test_a_catch_just_after_a_branch_switch_keeps_its_hold():
+    """random-2302-7: the IK label's solution switches configuration between two table nodes (the
+    wrist passing close to a singularity); catches on the far side of the switch, whose hold runs
+    away from it, were refused up to the next node (the planner answered -0.1171 m). The hold limits
+    now follow each side of the switch up to a few micrometres from it."""
     from intercept.models.hold import hold_violation
 
-    d, x, planned = LABEL_SWITCH_HOLDS[name]
+    d, x, _ = LABEL_SWITCH_HOLDS["random-2302-7"]
     sc = Scenario.from_dict(d)
     arr = sc.robot_arrival(x)
     assert arr.reachable and arr.time <= sc.object_arrival_time(x)  # the robot is there early
-    assert not hold_violation(sc.robot, sc.conveyor, arr.q, x, 0.2)  # the walked hold is clear
+    assert not hold_violation(sc.robot, sc.conveyor, arr.q, x, 0.2)  # and the hold is clear
     assert reference(sc).admissible(x)
     sol = plan(sc)
-    assert sol.found and sol.s <= x + 1e-9, (sol.s, planned)  # the planner answers ``planned``
+    assert sol.found and sol.s <= x, sol.s
+    assert not hold_violation(sc.robot, sc.conveyor, sol.q, sol.s, 0.2)
+    assert reference(sc).admissible(sol.s)
+
+
+def test_a_hold_across_a_wrist_switch_is_refused():
+    """random-2305-5: a hold from before such a switch would follow the path across it, where the
+    tracking acceleration of the wrist joints peaks far beyond their limits within micrometres (a
+    walk at 0.1 um steps shows it; the reference's and the 4 ms samples step over it, so the
+    reference calls s = 0.146 m admissible). The planner refuses such holds and answers the first
+    catch after the switch, whose hold is clear."""
+    from intercept.models.hold import follow_belt, hold_violation
+
+    d, x, _ = LABEL_SWITCH_HOLDS["random-2305-5"]
+    sc = Scenario.from_dict(d)
+    sol = plan(sc)
+    assert sol.found and not hold_violation(sc.robot, sc.conveyor, sol.q, sol.s, 0.2)
+    assert 0.1948 < sol.s < 0.1949, sol.s  # the switch is at 0.19482 m (the planner answered 0.2140 before)
+    # the hold from x crosses the switch: walked finely around it, the wrist's acceleration peaks
+    v = sc.conveyor.speed
+    t_sw = (0.1948203 - x) / v
+    tau = np.concatenate([np.linspace(0.0, t_sw - 2e-5, 40), np.linspace(t_sw - 2e-5, t_sw + 2e-5, 4001)[1:]])
+    Q, QD, QDD = follow_belt(sc.robot, sc.conveyor, sc.robot_arrival(x).q, x, tau)
+    assert Q is not None
+    assert np.max(np.abs(QDD) / sc.robot.a_max) > 10.0
+    assert not hold_violation(sc.robot, sc.conveyor, sc.robot_arrival(x).q, x, 0.2)  # the 4 ms samples miss it
 
 
 # ---------------------------------------------------------------------------------- the repro numbers
