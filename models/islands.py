@@ -157,11 +157,11 @@ class IslandsMixin(EdgesMixin):
         limits the belt's velocity, or the fastest motion to it, breaks a limit). The curve may
         exist between that velocity-matched edge and the limit edge: located from the limit
         edge (regula falsi on the slack), checked there, and its other end by regula falsi on
-        the velocity-matched margin (else bisection on "the curve exists"). Not sought where the
-        belt's velocity needs too much of a joint at the node inside the limits and a linear
-        trend between the nodes with half as much again keeps it so (the rule of the slack
-        islands), nor a piece lying wholly between two velocity-matched edges in one cell with
-        the slack >= 0 at both nodes. Returns the pieces and the evaluations spent."""
+        the velocity-matched margin (else bisection on "the curve exists"). Not sought where that
+        margin (:meth:`_node_margin`) is negative at the node inside the limits and a linear trend
+        between the nodes with half as much again keeps it so (the rule of the slack islands),
+        nor a piece lying wholly between two velocity-matched edges in one cell with the slack
+        >= 0 at both nodes. Returns the pieces and the evaluations spent."""
         out, spent = [], 0
         s = table.s
         have = {(p.key, p.first) for p in pieces if p.island}
