@@ -194,3 +194,30 @@ def test_the_executed_catches_approach_check_agrees_with_ruckig():
         assert why == "" and traj is not None
         assert c["delay"] == pytest.approx(delay, abs=1e-9)
         assert np.max(np.abs(np.asarray(c["qd_catch"]) - qd)) < 1e-9
+
+
+def test_under_jerk_limits_the_holds_are_sampled_and_every_pick_passes_the_sampled_check():
+    """Ruckig's jerk limits: no certification (the jerk between samples needs the walk); the
+    models screen their holds, every executed one is sampled with the jerk, and it passes."""
+    sc = Scenario.preset("front-center").replace(catch="velocity-matched", grasp_hold=0.2, timing="ruckig")
+    objs = poisson_arrivals(sc, rate=0.7, count=6, seed=1, offset_spread=0.2, yaw_spread=0.4)
+    cache = ModelCache(sc)
+    run = simulate(sc, objs, policy="cycle", cache=cache, progress=False)
+    assert run.summary["picked"] >= 2 and run.summary["rejected_by_check"] == 0
+    assert cache.get("place", objs[0]).holds is None
+    for c in run.cycles:
+        start = c["start_scenario"]
+        why, samples = hold_path(start, np.asarray(c["q"]), _label(start, c), c["s"], sc.grasp_hold, sc.robot.j_max)
+        assert why == ""
+        assert np.max(np.abs(samples[1][-1] - c["q_hold"])) < 1e-9
+
+
+def _label(start: Scenario, cycle: dict) -> int:
+    """The IK label of a cycle's catch configuration (its raw solution at the catch point)."""
+    q = np.asarray(cycle["q"])
+    for qs, lab in start.ik.solve_list(float(cycle["s"])):
+        d = np.asarray(qs) - q
+        d = np.where(np.asarray(start.robot.revolute), d - TWO_PI * np.round(d / TWO_PI), d)
+        if np.max(np.abs(d)) < 1e-9:
+            return lab
+    raise AssertionError("no IK solution is the catch configuration")
