@@ -252,6 +252,44 @@ def _refine(robot: Any, conveyor: Any, q_good: np.ndarray, x_good: float, x_bad:
     return b
 
 
+#: [m]: a jerk over the limit between two path samples is narrowed down to stretches this short.
+JERK_XTOL = 1e-6
+
+
+def _jerk_stretch(robot: Any, conveyor: Any, j_max: np.ndarray, a: tuple, b: tuple, xtol: float = JERK_XTOL
+                  ) -> tuple[float, float]:
+    """Two path samples ``(x, q, qdd)`` between which the finite-difference jerk is over
+    ``j_max``: the first and last of the halves (down to ``xtol`` [m]) whose jerk is over it. A
+    point of each such half has that jerk (mean value theorem), and of two halves at least one
+    is over where their whole is (the whole's jerk is their mean), so each end is found by one
+    descent; midpoints are walked in one step from the half's left sample."""
+    v = conveyor.speed
+    limit = j_max * (1 + 1e-9)
+
+    def over(p, r) -> bool:
+        return bool(np.any(np.abs(r[2] - p[2]) / ((r[0] - p[0]) / v) > limit))
+
+    def mid(p, r):
+        x = 0.5 * (p[0] + r[0])
+        try:
+            *_, (q, _, qdd) = _walk(robot, conveyor, p[1], p[0], [0.0, (x - p[0]) / v])
+        except _PathEnds:
+            return None
+        return (x, q, qdd)
+
+    ends = []
+    for leftmost in (True, False):
+        p, r = a, b
+        while r[0] - p[0] > xtol:
+            m = mid(p, r)
+            if m is None:
+                break
+            first, second = ((p, m), (m, r)) if leftmost else ((m, r), (p, m))
+            p, r = first if over(*first) else second
+        ends.append(p[0] if leftmost else r[0])
+    return ends[0], ends[1]
+
+
 class BeltPath:
     """The tracking path through ``(s_a, q_a)`` (the tool on the grasp pose, moving with the
     belt), walked back to ``s_from`` and on to ``s_to`` [m] at belt samples at most ``ds``
@@ -289,6 +327,7 @@ class BeltPath:
         self.qdd = np.array([r[3] for r in rows]).reshape(len(rows), -1)
         self.lo, self.hi = ends
         self._bad: dict = {}
+        self._jerky: list | None = None
 
     def shift_of(self, x: float, q: Any) -> np.ndarray:
         """The 2*pi multiples (per revolute joint; 0 for prismatic ones) between the path and
@@ -302,7 +341,8 @@ class BeltPath:
         """The stretches ``(x0, x1)`` [m] where the path, its positions ``+ shift``, breaks a
         joint's position, velocity or acceleration limit (ends next to good samples located by
         bisection to 1e-9 m; a violation narrower than the sample spacing between two good
-        samples is not seen)."""
+        samples is not seen), or with ``j_max`` the jerk between two samples (narrowed down to
+        :data:`JERK_XTOL` by :func:`_jerk_stretch`)."""
         shift = np.asarray(shift, dtype=float)
         key = tuple(np.round(shift / TWO_PI).astype(int).tolist())
         hit = self._bad.get(key)
@@ -310,12 +350,18 @@ class BeltPath:
             return hit
         robot, conv = self.robot, self.conveyor
         flags = [bool(_sample_violation(robot, q + shift, qd, qdd, 1e-9)) for q, qd, qdd in zip(self.q, self.qd, self.qdd)]
-        if self.j_max is not None and len(flags) > 1:  # the jerk between neighbouring samples (no bisection: to a sample)
-            dt = np.diff(self.xs) / conv.speed
-            jerk = np.abs(np.diff(self.qdd, axis=0)) / np.maximum(dt, 1e-12)[:, None]
-            over = np.any(jerk > self.j_max * (1 + 1e-9), axis=1)
-            for i in np.nonzero(over)[0].tolist():
-                flags[i] = flags[i + 1] = True
+        jerky: list = []
+        if self.j_max is not None and len(flags) > 1:
+            # the jerk between neighbouring samples, narrowed down by halving (the jerk of the
+            # path does not depend on the 2*pi multiples: kept per path, not per shift)
+            if self._jerky is None:
+                dt = np.diff(self.xs) / conv.speed
+                jerk = np.abs(np.diff(self.qdd, axis=0)) / np.maximum(dt, 1e-12)[:, None]
+                over = np.any(jerk > self.j_max * (1 + 1e-9), axis=1)
+                self._jerky = [_jerk_stretch(robot, conv, self.j_max, (float(self.xs[i]), self.q[i], self.qdd[i]),
+                                             (float(self.xs[i + 1]), self.q[i + 1], self.qdd[i + 1]))
+                               for i in np.nonzero(over)[0].tolist()]
+            jerky = self._jerky
         out: list = []
         n = len(flags)
         for i, is_bad in enumerate(flags):
@@ -329,6 +375,14 @@ class BeltPath:
                 out[-1] = (out[-1][0], x1)  # the same bad stretch goes on
             else:
                 out.append((x0, x1))
+        if jerky:
+            merged: list = []
+            for a, b in sorted(out + jerky):
+                if merged and a <= merged[-1][1]:
+                    merged[-1] = (merged[-1][0], max(merged[-1][1], b))
+                else:
+                    merged.append((a, b))
+            out = merged
         self._bad[key] = out
         return out
 
