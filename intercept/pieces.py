@@ -86,9 +86,9 @@ def _hold_pieces(scenario: Scenario, am, table, pc, lo: float, hi: float, t_r, d
     catch points whose hold reaches no limit break nor the end of the tracking window (in a cell
     where the representative switches, under both); the piece's exact ends are located when the
     search needs them. Under jerk limits the tracking path is walked instead
-    (:class:`~intercept.models.hold.BeltPath`, with the jerk between samples) and the piece's exact
+    (:class:`~intercept.models.belt_path.BeltPath`, with the jerk between samples) and the piece's exact
     ends are located for it. Kept in the table per piece and hold."""
-    from intercept.models.hold import BeltPath, hold_intervals
+    from intercept.models.belt_path import BeltPath, hold_intervals
     from intercept.models.hold_limits import curve_limits
 
     conv = scenario.conveyor

@@ -17,7 +17,7 @@ set of multiples where a joint leaves its position limits. Cells whose
 nodes are clear but whose slack comes close to 0 for its curvature are sampled inside first (a
 violation narrower than that screening misses is the method's limit). The catch points whose
 whole hold stays clear follow by eroding the clear set by the hold's travel
-(:func:`~intercept.models.hold.hold_intervals`). Assumed: a constant belt velocity and the grasp
+(:func:`~intercept.models.belt_path.hold_intervals`). Assumed: a constant belt velocity and the grasp
 orientation fixed relative to the belt (what makes the path a curve in ``x`` alone).
 """
 
@@ -296,7 +296,7 @@ class CurveLimits:
     def allowed(self, shift: np.ndarray, travel: float, s_max: float) -> list:
         """Catch points ``s`` [m] whose hold ``[s, s + travel]`` stays clear with ``shift`` (a
         hold does not cross a switch of :attr:`_jumps`)."""
-        from .hold import hold_intervals
+        from .belt_path import hold_intervals
 
         bad = merge(self.va_bad() + self.pos_bad(shift))
         return hold_intervals(float(self.s[0]), float(s_max), bad, travel)

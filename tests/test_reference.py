@@ -260,7 +260,7 @@ def test_a_hold_from_near_the_exact_edge_of_a_piece_is_caught():
     """random-9013-7: the catches between a piece's exact left edge (0.212222 m) and its first table
     node (0.213194 m) were not offered, though their hold is clear: the jerk between the walked
     path's samples there flagged the whole cell (both samples). It is now narrowed down by halving
-    (models/hold.py _jerk_stretch): over the limit only within ~20 um of the edge, so the catch is
+    (models/belt_path.py _jerk_stretch): over the limit only within ~20 um of the edge, so the catch is
     0.21225 m, and its hold walked at 1 us steps stays within every limit, the jerk included."""
     from intercept.models.hold import follow_belt, hold_violation
 
