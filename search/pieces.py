@@ -278,6 +278,11 @@ def earliest_on_pieces(pieces: Sequence[Piece], c1: float, c2: float, *, tol: fl
         nonlocal spent
         if len(xs) < 2 or not xs[-1] > xs[0]:
             return None
+        if len(xs) == 2 and values[0] is not None and values[1] is not None:
+            g = [c1 * x + c2 - t for x, t in zip(xs, values)]
+            if g[0] < 0.0 and g[1] < 0.0 and not dip_cells(xs, g, values):
+                searched.append((xs[0], xs[-1]))  # a known cell with no sign of a dip: what the search would say
+                return None
         # the dip cells of the piece's own nodes, from its memo (the same as dip_cells would give)
         dips = (lambda k: _prefix_dips(p, c1, c2, k)) if p.memo is not None and xs == list(p.xs) else None
         res = first_crossing_tabulated(p.t_r, c1, c2, xs, values, tol=tol, method=method, dt_r=p.dt_r,
