@@ -69,6 +69,11 @@ RULE_CASES = [(f"ur5 {name}", (lambda name=name: Scenario.preset(name))) for nam
 ]
 
 
+#: Further objects planned after each first plan in the catch-rule table (sub-millisecond each:
+#: more of them steady the median on a shared machine).
+FURTHER = 10
+
+
 def measure_rules(label: str, load, repeat: int) -> dict:
     """First plan and further object (CPU medians [s]) of ``load()`` under every rule of
     :data:`RULES`; the objects of the further plans are the same for every rule."""
@@ -82,7 +87,7 @@ def measure_rules(label: str, load, repeat: int) -> dict:
             sol = plan(fresh)
             firsts.append(time.process_time() - t0)
             statuses.append(sol.status.value)
-            for _ in range(3):
+            for _ in range(FURTHER):
                 obj = ConveyedObject(fresh.obj.s_detect + float(rng.uniform(-0.1, 0.1)), fresh.obj.t_detect + float(rng.uniform(0.0, 0.2)))
                 nxt = fresh.replace(obj=obj)
                 t0 = time.process_time()
