@@ -254,8 +254,11 @@ def state_duration_1(q_from: list, q_to: list, v_from: list, v_to: list, v_max: 
     T = synchronised_1(bounds)
     if lower is not None:
         for j in range(n):
-            reach = v_max[j] * T  # |p(t)| <= v_max t: joints this far inside their limits are clear
-            if q_from[j] - reach >= lower[j] and q_from[j] + reach <= upper[j]:
+            # p(t) <= v_max t and d - p(t) >= -v_max (T - t): every profile stays within
+            # (d -+ v_max T) / 2 of the start, so joints this far inside their limits are clear
+            half = 0.5 * v_max[j] * T
+            mid = q_from[j] + 0.5 * ds[j]
+            if mid - half >= lower[j] and mid + half <= upper[j]:
                 continue
             lo, hi = _range_1(T, ds[j], v_from[j], v_to[j], v_max[j], a_max[j])
             if q_from[j] + lo < lower[j] - tol or q_from[j] + hi > upper[j] + tol:
@@ -270,8 +273,9 @@ def range_slack_1(T: float, q_from: list, ds: list, v_from: list, v_to: list, v_
     target where Ruckig's profile choice does not switch."""
     worst = math.inf
     for j in range(len(q_from)):
-        reach = v_max[j] * T  # |p(t)| <= v_max t: no profile goes further
-        if q_from[j] - reach - lower[j] >= worst and upper[j] - q_from[j] - reach >= worst:
+        half = 0.5 * v_max[j] * T  # no profile goes further from the middle (see state_duration_1)
+        mid = q_from[j] + 0.5 * ds[j]
+        if mid - half - lower[j] >= worst and upper[j] - mid - half >= worst:
             continue  # cannot be the worst joint
         lo, hi = _range_1(T, ds[j], v_from[j], v_to[j], v_max[j], a_max[j])
         worst = min(worst, q_from[j] + lo - lower[j], upper[j] - q_from[j] - hi)
