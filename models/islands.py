@@ -158,13 +158,14 @@ class IslandsMixin(EdgesMixin):
         exist between that velocity-matched edge and the limit edge: located from the limit
         edge (regula falsi on the slack), checked there, and its other end by regula falsi on
         the velocity-matched margin (else bisection on "the curve exists"). Not sought where that
-        margin (:meth:`_node_margin`) is negative at the node inside the limits and a linear trend
+        margin (:meth:`_node_margins`) is negative at the node inside the limits and a linear trend
         between the nodes with half as much again keeps it so (the rule of the slack islands),
         nor a piece lying wholly between two velocity-matched edges in one cell with the slack
         >= 0 at both nodes. Returns the pieces and the evaluations spent."""
         out, spent = [], 0
         s = table.s
         have = {(p.key, p.first) for p in pieces if p.island}
+        cells = []
         for key, sl in table.slack.items():
             dur = table.durations.get(key)
             raw = table.raws.get(key)
@@ -176,50 +177,58 @@ class IslandsMixin(EdgesMixin):
             for i in np.nonzero(fin[:-1] & fin[1:] & (pos[:-1] != pos[1:]))[0].tolist():
                 if dur is not None and (np.isfinite(dur[i]) or np.isfinite(dur[i + 1])):
                     continue  # a piece ends in this cell: its edge is located as usual
-                if (key, i) in have:
-                    continue
-                inside, outside = (i, i + 1) if pos[i] else (i + 1, i)
-                q_in, q_out = raw[inside].tolist(), raw[outside].tolist()
-                m_in, m_out = self._node_margin(q_in, key[1]), self._node_margin(q_out, key[1])
-                if m_in < 0.0 and m_in + 1.5 * abs(m_in - m_out) < 0.0:
-                    continue  # the belt's velocity or the fastest motion to it is out all across the cell
-                held = self._best_held(q_in, key[1])
-                x_e, n = self._limit_root(key, float(s[inside]), float(s[outside]), held, EDGE_XTOL, q_in, q_out)
+                if (key, i) not in have:
+                    cells.append((key, i, (i, i + 1) if pos[i] else (i + 1, i)))
+        if not cells:
+            return out, spent
+        rows = np.array([table.raws[key][j] for key, _, ends in cells for j in ends])
+        margins = self._node_margins(rows, [key[1] for key, _, _ in cells for _ in (0, 1)])
+        for k, (key, i, (inside, outside)) in enumerate(cells):
+            raw = table.raws[key]
+            q_in, q_out = raw[inside].tolist(), raw[outside].tolist()
+            m_in, m_out = margins[2 * k], margins[2 * k + 1]
+            if m_in < 0.0 and m_in + 1.5 * abs(m_in - m_out) < 0.0:
+                continue  # the belt's velocity or the fastest motion to it is out all across the cell
+            held = self._best_held(q_in, key[1])
+            x_e, n = self._limit_root(key, float(s[inside]), float(s[outside]), held, EDGE_XTOL, q_in, q_out)
+            spent += n
+            if x_e is None:
+                continue
+            rec, q_e = self.arrival_on(x_e, key), self.raw_on(x_e, key[0])
+            spent += 2
+            if not rec.reachable or q_e is None:
+                continue  # the curve does not reach the limit edge (not sought further inside)
+            T_e = np.asarray(rec.q, dtype=float)
+            held = self._held(q_e, rec.q.tolist())  # the curve's own multiples there
+            x_m, n = self._matched_root(key, x_e, float(s[inside]), held, EDGE_XTOL, T_e, np.full_like(T_e, np.nan))
+            spent += n
+            if x_m is None:
+                x_m, n = self._island_edge(key, x_e, float(s[inside]), held)
                 spent += n
-                if x_e is None:
-                    continue
-                rec, q_e = self.arrival_on(x_e, key), self.raw_on(x_e, key[0])
-                spent += 2
-                if not rec.reachable or q_e is None:
-                    continue  # the curve does not reach the limit edge (not sought further inside)
-                T_e = np.asarray(rec.q, dtype=float)
-                held = self._held(q_e, rec.q.tolist())  # the curve's own multiples there
-                x_m, n = self._matched_root(key, x_e, float(s[inside]), held, EDGE_XTOL, T_e, np.full_like(T_e, np.nan))
-                spent += n
-                if x_m is None:
-                    x_m, n = self._island_edge(key, x_e, float(s[inside]), held)
-                    spent += n
-                lo_x, hi_x = sorted((x_m, x_e))
-                out.append(Piece(key, i, i, i, i + 1, lo_x, hi_x, 0.5 * (lo_x + hi_x)))
+            lo_x, hi_x = sorted((x_m, x_e))
+            out.append(Piece(key, i, i, i, i + 1, lo_x, hi_x, 0.5 * (lo_x + hi_x)))
         return out, spent
 
-    def _node_margin(self, q, direction: str) -> float:
-        """The velocity-matched part of the margin at a raw solution ``q`` on its default 2*pi
-        multiples: ``1 - max |qd_j| / v_max_j`` of the joint velocity moving the tool with the
-        belt, and the position-range slack of the fastest motion to that state (one Jacobian,
-        no IK; -inf where singular)."""
-        from .hold import target_velocity  # (hold.py imports the table's constants)
+    def _node_margins(self, rows: np.ndarray, directions: list) -> list:
+        """The velocity-matched part of the margin at raw solutions ``rows`` (one per direction,
+        on their default 2*pi multiples): ``1 - max |qd_j| / v_max_j`` of the joint velocity
+        moving the tool with the belt, and the position-range slack of the fastest motion to
+        that state (the Jacobians in one batch, no IK; -inf where singular)."""
+        from .hold import target_velocities  # (hold.py imports the table's constants)
         from .timing.state import state_margin_1
 
-        qd = target_velocity(self.robot, self.conveyor, q)
-        if qd is None:
-            return -math.inf
-        qd = qd.tolist()
-        vs = min(1.0 - abs(a) / v for a, v in zip(qd, self._v_l))
-        target = [v + TWO_PI * k if r else v for v, k, r in zip(q, self._best_held(q, direction), self._rev_l)]
-        vf = [min(max(a, -v), v) for a, v in zip(qd, self._v_l)]
-        _, rs = state_margin_1(self._q0_l, target, self._v0_l, vf, self._v_l, self._a_l, self._lo_l, self._hi_l)
-        return min(vs, rs)
+        QD, ok = target_velocities(self.robot, self.conveyor, rows)
+        out = []
+        for q, qd, fine, direction in zip(rows.tolist(), QD.tolist(), ok.tolist(), directions):
+            if not fine:
+                out.append(-math.inf)
+                continue
+            vs = min(1.0 - abs(a) / v for a, v in zip(qd, self._v_l))
+            target = [v + TWO_PI * k if r else v for v, k, r in zip(q, self._best_held(q, direction), self._rev_l)]
+            vf = [min(max(a, -v), v) for a, v in zip(qd, self._v_l)]
+            _, rs = state_margin_1(self._q0_l, target, self._v0_l, vf, self._v_l, self._a_l, self._lo_l, self._hi_l)
+            out.append(min(vs, rs))
+        return out
 
     def _best_held(self, q, direction: str) -> list:
         """The 2*pi multiples :meth:`slack` takes by default for a raw solution (each joint's
