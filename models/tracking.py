@@ -337,8 +337,8 @@ class HoldCurves:
             for spans, rs in groups.values():
                 rs = np.asarray(rs)
                 u, w = np.array([a for a, _ in spans]), np.array([b for _, b in spans])
-                x = xs[rs, None]
-                ok[rs] = np.any((x >= u) & (x <= w), axis=1)
+                x = xs[rs, None]  # within 1e-12 m as hold_path (the spans keep 1e-9 m off a limit)
+                ok[rs] = np.any((x >= u - 1e-12) & (x <= w + 1e-12), axis=1)
         return ok
 
     def certified(self, x: float, q, label: int) -> bool:
@@ -350,7 +350,7 @@ class HoldCurves:
         if cl is None:
             return False
         spans = cl.allowed_for(x, np.asarray(q, dtype=float), self.travel, self.conveyor.s_max)
-        return any(u <= x <= w for u, w in spans)
+        return any(u - 1e-12 <= x <= w + 1e-12 for u, w in spans)
 
     def _nodes(self, cl, x, x_end):
         """Unwrapped nodes of ``cl`` at the start and end of holds (on the holds' own stretch)."""

@@ -221,3 +221,23 @@ def _label(start: Scenario, cycle: dict) -> int:
         if np.max(np.abs(d)) < 1e-9:
             return lab
     raise AssertionError("no IK solution is the catch configuration")
+
+
+@pytest.mark.parametrize("robot", ["ur5", "irb120"])
+def test_a_hold_ending_at_the_windows_end_is_certified_as_sampled(robot):
+    """The grid node whose hold ends at the window's end (to rounding: s + v hold may exceed
+    s_max by 1e-16 m): certified exactly where the 4 ms check passes (its 1e-12 m tolerance)."""
+    sc = matched(robot)
+    m = _class_model(sc, 0.0, 0.0)
+    cls, hc, conv = m.scenario, m.holds, m.scenario.conveyor
+    k = int(np.argmin(np.abs(m.nodes + conv.speed * m.hold - conv.s_max)))
+    x = float(m.nodes[k])
+    assert abs(x + conv.speed * m.hold - conv.s_max) < 1e-12
+    seen = 0
+    for qs, label in cls.ik.solve_list(x):
+        q = np.asarray(qs, dtype=float)
+        why, _ = hold_path(cls, q, label, x, m.hold)
+        assert hc.certified(x, q, label) == (why == ""), (label, why)
+        assert bool(hc.certified_rows(np.array([x]), q[None, :], np.array([label]))[0]) == (why == "")
+        seen += why == ""
+    assert seen, "no hold at the window's end to test"
