@@ -22,8 +22,9 @@ Per cell:
   picks over the seeds);
 * decision time per policy: the median of the runs' p50 and the largest p99 [ms];
 * **cost of a simulated object** (``cycle``, its run's CPU time per object, pick models built
-  included: with the spread every object is its own class) against ``plan()`` of a further
-  object on the same scenario (median of 100), both in the same run, and against one
+  included: with the spread every object is its own class; the median over the runs) against
+  ``plan()`` of a further object on the same scenario (the median of 20 timed after each
+  ``cycle`` run, so under the same load as the runs; also 100 before them), and against one
   ``pinocchio.framesForwardKinematics`` call (the FK unit); and the same with every object on
   the belt line (one class, its model built once).
 
@@ -116,7 +117,7 @@ def bench_cell(robot: str, rule: str, seeds: int, count: int, spread: float | No
     log(f"   isolated cycle's motions {t_iso:.3f} s; saturation rate mu = {mu:.3f} objects/s ({60 * mu:.1f} picks/min)")
     out = {"robot": robot, "rule": rule, "mu": mu, "t_iso": t_iso, "spread": spread, "fk_unit_s": unit,
            "plan_further_s": t_plan, "rates": {}}
-    cost = []
+    cost, plans = [], []
     for f in factors:
         rate = f * mu
         tot = {p: {"picked": 0, "objects": 0, "ppm": [], "p50": [], "p99": [], "max": []} for p in POLICIES}
@@ -128,6 +129,7 @@ def bench_cell(robot: str, rule: str, seeds: int, count: int, spread: float | No
                 wall = time.process_time() - t0
                 if p == "cycle":
                     cost.append((wall / count, run.summary["model_time_ms"] * 1e-3 / count))
+                    plans.append(further_plan_time(sc, 20))  # under the same load as the runs
                 s = run.summary
                 a = tot[p]
                 a["picked"] += s["picked"]
@@ -158,14 +160,16 @@ def bench_cell(robot: str, rule: str, seeds: int, count: int, spread: float | No
         out["rates"][f] = row
     c = statistics.median(x for x, _ in cost)
     b = statistics.median(y for _, y in cost)
+    t_before, t_plan = t_plan, statistics.median(plans)  # the ratio: plans timed between the runs
     # the same stream on the belt line with one grasp yaw: one object class, its model built once
     objs = poisson_arrivals(sc, rate=mu, count=count, seed=0)
     t0 = time.process_time()
     simulate(sc, objs, policy="cycle", cache=ModelCache(sc), progress=False)
     c0 = (time.process_time() - t0) / count
-    out.update(object_cost_s=c, object_model_s=b, object_cost_one_class_s=c0)
-    log(f"   a simulated object (cycle, 1x mu): {1e3 * c:.3f} ms = {c / unit:.0f} FK units = {c / t_plan:.1f}x a further-object "
-        f"plan() ({1e3 * t_plan:.3f} ms, {t_plan / unit:.0f} FK units), of which its pick model {1e3 * b:.3f} ms "
+    out.update(object_cost_s=c, object_model_s=b, object_cost_one_class_s=c0, plan_further_runs_s=t_plan)
+    log(f"   a simulated object (cycle, median over the runs): {1e3 * c:.3f} ms = {c / unit:.0f} FK units = {c / t_plan:.1f}x "
+        f"a further-object plan() ({1e3 * t_plan:.3f} ms, {t_plan / unit:.0f} FK units, the median of 20 after each "
+        f"cycle run; {1e3 * t_before:.3f} ms before the runs), of which its pick model {1e3 * b:.3f} ms "
         f"(every object its own class); all on the belt line (one class): {1e3 * c0:.3f} ms = {c0 / t_plan:.1f}x")
     return out
 
