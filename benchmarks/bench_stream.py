@@ -70,10 +70,11 @@ def fk_unit(robot, n: int = 2000) -> float:
     return statistics.median(times)
 
 
-def further_plan_time(sc: Scenario, n: int = 100) -> float:
-    """Median CPU time [s] of plan() for a further object on the loaded scenario."""
+def further_plan_time(sc: Scenario, n: int = 100, seed: int = 0) -> float:
+    """Median CPU time [s] of plan() for a further object on the loaded scenario (``seed``: which
+    objects; a repeated seed would time plans the arrival model has answered before)."""
     plan(sc)
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     times = []
     for _ in range(n):
         obj = ConveyedObject(float(sc.obj.s_detect + rng.uniform(-0.2, 0.2)), float(sc.obj.t_detect + rng.uniform(0, 0.3)))
@@ -129,7 +130,7 @@ def bench_cell(robot: str, rule: str, seeds: int, count: int, spread: float | No
                 wall = time.process_time() - t0
                 if p == "cycle":
                     cost.append((wall / count, run.summary["model_time_ms"] * 1e-3 / count))
-                    plans.append(further_plan_time(sc, 20))  # under the same load as the runs
+                    plans.append(further_plan_time(sc, 20, seed=1 + len(plans)))  # new objects, the runs' load
                 s = run.summary
                 a = tot[p]
                 a["picked"] += s["picked"]
