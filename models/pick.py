@@ -32,9 +32,10 @@ import numpy as np
 from intercept.search.roots import nonnegative_end
 
 from .analytic_ik import branch_name
-from .arrival_table import DIRECTIONS, TWO_PI
+from .arrival_table import DIRECTIONS
 from .cell import carry_duration, carry_durations, moving_carry_duration, moving_carry_durations
-from .tracking import HoldCurves, hold_end_states
+from .hold_curves import HoldCurves
+from .tracking import hold_end_states
 
 __all__ = ["PickModel", "PickPoint", "GRID_STEP"]
 

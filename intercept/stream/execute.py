@@ -10,7 +10,7 @@ executed is checked again here, with the timing law and the motions the controll
   ``approach_check`` (an acceleration-limited law), else by Ruckig's trajectory
   (:func:`~intercept.models.trajectory.matched_approach`); the hold inside the tracking window
   and every limit: certified by the located hold limits of its IK curve
-  (:class:`~intercept.models.tracking.HoldCurves`, as ``plan()`` certifies its catches), else
+  (:class:`~intercept.models.hold_curves.HoldCurves`, as ``plan()`` certifies its catches), else
   (under jerk limits, or outside them) followed on the belt at 4 ms samples
   (:func:`~intercept.models.tracking.hold_path`: the catch configuration's IK along the belt, or
   the walk of :func:`~intercept.models.hold.follow_belt` for a numeric IK, the jerk between
