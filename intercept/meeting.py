@@ -16,7 +16,7 @@ from intercept.search.roots import nonnegative_end
 from .answers import _no_solution, _solution_at
 from .solution import Solution
 
-__all__ = ["_met", "_catch_rule", "_meet_exactly", "MATCHED_FTOL"]
+__all__ = ["_met", "_catch_rule", "_meet_exactly", "MATCHED_FTOL", "MATCHED_AIM", "MATCHED_EARLY"]
 
 #: [s]: how early a velocity-matched robot may reach the grasp state at a late search answer moved
 #: on (its approach is stretched by it, so it meets the object exactly either way; the catch is then
@@ -24,6 +24,16 @@ __all__ = ["_met", "_catch_rule", "_meet_exactly", "MATCHED_FTOL"]
 #: where 1e-12 s took two (benchmarks/bench_plan.py: 0.87 against 1.52 evaluations per further
 #: object on front-center).
 MATCHED_FTOL = 1e-9
+
+#: [s]: the g = t_o - t_r the search's Newton steps aim at under the velocity-matched rule (a
+#: little early rather than a little late: an early answer needs no meeting step; the catch then
+#: lies at most 2 * MATCHED_AIM after the step aimed at 0).
+MATCHED_AIM = 2e-7
+
+#: [s]: how early a velocity-matched search answer may be (the robot reaches the grasp state before
+#: the object by at most this, its approach stretched): an earlier one takes one more Newton step
+#: (as the paper's tol would not), so the catch stays within about this of the first meeting.
+MATCHED_EARLY = 1e-6
 
 
 def _met(scenario: Scenario, sol: Solution, t0: float) -> Solution:

@@ -12,7 +12,7 @@ from intercept.models.scenario import Scenario
 from intercept.search import earliest_on_pieces
 
 from .answers import _no_solution, _solution_at
-from .meeting import _catch_rule, _met
+from .meeting import MATCHED_AIM, MATCHED_EARLY, _catch_rule, _met
 from .pieces import _search_pieces
 from .solution import Mode, PointAssessment, PointMode, Solution
 
@@ -98,7 +98,13 @@ def _plan_search(scenario: Scenario, method: str, tol: float, t0: float, hold: b
                                if scenario.catch == "velocity-matched" else ""),
                             table_evals, 0, {"table_evaluations": table_evals, "search_evaluations": 0, "tol": tol})
     c1, c2 = scenario.object_line
-    found = earliest_on_pieces(pieces, c1, c2, tol=tol, method=method)
+    # Newton's steps aim a little early: an early answer needs no meeting step (_met, _catch_rule);
+    # a velocity-matched catch early by more than MATCHED_EARLY takes one more step
+    if scenario.catch == "velocity-matched":
+        aim, early = min(MATCHED_AIM, 0.01 * tol), min(MATCHED_EARLY, tol)
+    else:
+        aim, early = 0.01 * tol, None
+    found = earliest_on_pieces(pieces, c1, c2, tol=tol, method=method, aim=aim, early=early)
     arr = am.arrival_on(found.root, found.piece.tag.key) if found.root is not None else None
     search_evals = am.evaluations - n1  # every point computed after the table, the record's too
     evaluations = table_evals + search_evals

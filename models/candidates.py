@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from .arrival_table import DIRECTIONS
-from .timing.state import state_duration_1
+from .timing.state import state_duration_bounds_1
 
 __all__ = ["CandidatesMixin", "SCALAR_BATCH", "TWO_PI"]
 
@@ -151,8 +151,12 @@ class CandidatesMixin:
                         if x > v or -x > v:
                             qd = None
                             break
-                dur = math.inf if qd is None else state_duration_1(
-                    self._q0_l, t, self._v0_l, qd, self._v_l, self._a_l, self._lo_l, self._hi_l)
+                if qd is None:
+                    dur = math.inf
+                else:
+                    dur, fastest, bounds = state_duration_bounds_1(
+                        self._q0_l, t, self._v0_l, qd, self._v_l, self._a_l, self._lo_l, self._hi_l)
+                    st = (st[0], st[1], (fastest, bounds))  # the approach check reuses the bounds
                 if st is not None:
                     self._remember_state(t, st)
                 out[i] = (t, lab, direction, dur)

@@ -87,7 +87,8 @@ class MatchedMixin:
             memo.popitem(last=False)
 
     def _state_of(self, target):
-        """``(qd, J^-1)`` of a target: kept by :meth:`_remember_state`, else computed."""
+        """``(qd, J^-1)`` of a target (with ``(fastest, bounds)`` of the time to its state where
+        an evaluation kept them): kept by :meth:`_remember_state`, else computed."""
         hit = self._state_memo.get(tuple(float(x) for x in target))
         return hit if hit is not None else self._jacobian_state(target)
 
@@ -155,12 +156,16 @@ class MatchedMixin:
             if abs(x) > V * (1 + 1e-7):
                 return 0.0, (f"moving with the belt needs joint {self.robot.joint_names[j]!r} at {x:.6g} rad/s, "
                              f"beyond its limit {V:.6g} rad/s"), None
+        qd_raw = vf
         vf = [min(max(x, -V), V) for x, V in zip(vf, self._v_l)]
         qd = np.array(vf)
         q0, qf, v0 = self._q0_l, [float(x) for x in q_f], self._v0_l
         ds = [b - a for a, b in zip(q0, qf)]
-        bounds = [_bounds_1(d, a, b, V, A) for d, a, b, V, A in zip(ds, v0, vf, self._v_l, self._a_l)]
-        fastest = synchronised_1(bounds)  # state_duration_1 without the range check
+        if len(st) > 2 and vf == qd_raw:  # the evaluation's own bounds (of the same target state)
+            fastest, bounds = st[2]
+        else:
+            bounds = [_bounds_1(d, a, b, V, A) for d, a, b, V, A in zip(ds, v0, vf, self._v_l, self._a_l)]
+            fastest = synchronised_1(bounds)  # state_duration_1 without the range check
         if T > fastest + LONG_STRETCH:
             return None  # a stretch of minutes: Ruckig's own verdict (it may give up on it)
         blocked = any(b1 is not None and b1 < T < b2 for _, b1, b2 in bounds)
@@ -198,7 +203,7 @@ class MatchedMixin:
                 return None
             qd, qdd = st
         else:  # the kept inverse: the acceleration alone
-            qd, inv = kept
+            qd, inv = kept[0], kept[1]
             qdd = inv @ -tool_acceleration(self.robot, q, qd)
         speed = float(self.conveyor.speed)
         vf = np.clip(qd, -self._v, self._v).tolist()

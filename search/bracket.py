@@ -40,12 +40,14 @@ METHODS: Tuple[str, ...] = ("newton", "improved", "bisection")
 
 
 def search_phase(ev: Evaluator, a: float, b: float, tol: float, max_iter: int, xtol: float, method: str,
-                 hints=(), first: Optional[float] = None):
+                 hints=(), first: Optional[float] = None, aim: float = 0.0,
+                 early: Optional[float] = None):
     """Run ``method`` on the sign-change bracket ``[a, b]`` (a :class:`SearchResult`);
     ``hints``: known ``(x, t_r)`` of the curve near it, ``first``: an estimate of the crossing
-    (both used by ``"newton"``; the paper's algorithms keep their own first steps)."""
+    (both used by ``"newton"``, with ``aim`` and ``early``: see :func:`run_newton_search`; the paper's
+    algorithms keep their own first steps)."""
     if method == "newton":
-        return run_newton_search(ev, a, b, tol, max_iter, xtol, hints, first)
+        return run_newton_search(ev, a, b, tol, max_iter, xtol, hints, first, aim, early)
     return run_bracket_search(ev, a, b, tol, max_iter, xtol, method, _REFINE[method])
 
 _INVPHI = (math.sqrt(5.0) - 1.0) / 2.0

@@ -52,13 +52,55 @@ def _quadratic_root(pts, lo: float, hi: float) -> Optional[float]:
     return inside[0] if inside else None
 
 
+def _aimed(x: float, aim: float, dg: float, c1: float, lo: float, hi: float) -> float:
+    """``x`` (a step aimed at ``g = 0``, with ``g' ~ dg`` there) moved on to aim at ``g = aim``: by
+    ``aim / dg``, at most ``2 aim / c1`` (the catch time moves by at most ``2 aim``), kept inside
+    the bracket."""
+    if not dg > 0.0 or not lo < x < hi:
+        return x
+    y = x + aim / max(dg, 0.5 * c1)
+    return y if y < hi else x
+
+
+def _cubic_root(pts, lo: float, hi: float, x: float) -> Optional[float]:
+    """Root in ``(lo, hi)`` of the cubic through four points ``(x, g)`` (distinct x) found by
+    Newton's method on it from ``x`` (the parabola's root), with the cubic's slope there, or None."""
+    (x0, g0), (x1, g1), (x2, g2), (x3, g3) = pts
+    if len({x0, x1, x2, x3}) < 4:
+        return None
+    # Newton's divided differences: g = g0 + d1 (t - x0) + d2 (t - x0)(t - x1) + d3 (t - x0)(t - x1)(t - x2)
+    f01, f12, f23 = (g1 - g0) / (x1 - x0), (g2 - g1) / (x2 - x1), (g3 - g2) / (x3 - x2)
+    f012, f123 = (f12 - f01) / (x2 - x0), (f23 - f12) / (x3 - x1)
+    d1, d2, d3 = f01, f012, (f123 - f012) / (x3 - x0)
+    for _ in range(8):
+        a, b, c = x - x0, x - x1, x - x2
+        v = g0 + a * (d1 + b * (d2 + c * d3))
+        dv = d1 + d2 * (a + b) + d3 * (a * b + a * c + b * c)
+        if not dv > 0.0:  # g rises through the crossing
+            return None
+        step = v / dv
+        x -= step
+        if not lo < x < hi:
+            return None
+        if abs(step) <= 1e-15 * (1.0 + abs(x)):
+            break
+    return x
+
+
 def run_newton_search(ev: Evaluator, lo: float, hi: float, tol: float, max_iter: int, xtol: float,
-                      hints: Sequence[tuple] = (), first: Optional[float] = None) -> SearchResult:
+                      hints: Sequence[tuple] = (), first: Optional[float] = None, aim: float = 0.0,
+                      early: Optional[float] = None) -> SearchResult:
     """The safeguarded Newton loop on ``[lo, hi]`` (see the module docstring). ``hints``:
     further known points ``(x, t_r(x))`` of the same curve near the bracket (the table's
-    neighbouring nodes): the first step is the root of the parabola through the bracket's ends
-    and the nearest of them, free information, instead of the chord's. ``first``: the caller's
-    estimate of the crossing (a model of the curve), tried first where it lies in the bracket."""
+    neighbouring nodes): the first step is the root of the cubic through the bracket's ends and
+    the two nearest of them (one on each side), else of the parabola through the ends and the
+    nearest, free information, instead of the chord's. ``first``: the caller's estimate of the
+    crossing (a model of the curve), tried first where it lies in the bracket. ``aim`` [s]
+    (0 <= aim < tol): the steps aim at ``g = aim``, just on the admissible side, where the
+    caller prefers an answer a little early to one a little late (every step moves the catch
+    time by at most ``2 aim`` from the step aimed at 0). ``early`` [s] (aim < early <= tol,
+    default tol): an admissible point counts as converged only where ``g < early`` (a late one
+    where ``g > -tol``, as before): an answer early by at most that."""
     start, d_start = len(ev.calls), ev.derivatives
     g_lo, g_hi = ev.g(lo), ev.g(hi)
     iterations = 0
@@ -69,9 +111,14 @@ def run_newton_search(ev: Evaluator, lo: float, hi: float, tol: float, max_iter:
                             status=status, iterates=calls, bracket=(lo, hi), method="newton",
                             derivatives=ev.derivatives - d_start)
 
-    if abs(g_lo) < tol:
+    early = tol if early is None else early
+
+    def converged(g: float) -> bool:
+        return -tol < g < early
+
+    if converged(g_lo):
         return done(SearchStatus.CONVERGED, lo, g_lo)
-    if abs(g_hi) < tol:
+    if converged(g_hi):
         return done(SearchStatus.CONVERGED, hi, g_hi)
     if _sign(g_lo) == _sign(g_hi):
         return done(SearchStatus.NO_SIGN_CHANGE, None, None)
@@ -88,8 +135,13 @@ def run_newton_search(ev: Evaluator, lo: float, hi: float, tol: float, max_iter:
             q = _quadratic_root([(lo, g_lo), (hi, g_hi), (near[0][1], near[0][2])], lo, hi)
             if q is not None:
                 x = q
+                if len(near) >= 2 and (near[0][1] < lo) != (near[1][1] < lo):
+                    cub = _cubic_root([(lo, g_lo), (hi, g_hi)] + [(h[1], h[2]) for h in near[:2]], lo, hi, q)
+                    x = q if cub is None else cub
     if first is not None and lo < first < hi:
         x = first
+    elif aim > 0.0 and math.isfinite(g_lo) and math.isfinite(g_hi):
+        x = _aimed(x, aim, (g_hi - g_lo) / (hi - lo), ev.c1, lo, hi)
     step_old = step = hi - lo  # |last step| and |the one before|, for the safeguard
     widths = [hi - lo]  # bracket widths, for the second safeguard
     seen = [(lo, g_lo), (hi, g_hi)]  # evaluated points in order, for Muller's step
@@ -101,7 +153,7 @@ def run_newton_search(ev: Evaluator, lo: float, hi: float, tol: float, max_iter:
             return unfinished(SearchStatus.MAX_ITERATIONS)
         iterations += 1
         g_x = ev.g(x)
-        if abs(g_x) < tol:
+        if converged(g_x):
             return done(SearchStatus.CONVERGED, x, g_x)
         if _sign(g_x) == _sign(g_lo):
             lo, g_lo = x, g_x
@@ -111,6 +163,8 @@ def run_newton_search(ev: Evaluator, lo: float, hi: float, tol: float, max_iter:
         cand = None
         if dg is not None and dg != 0.0 and math.isfinite(dg):
             cand = x - g_x / dg
+            if aim > 0.0:
+                cand = _aimed(cand, aim, dg, ev.c1, lo, hi)
         elif math.isfinite(g_x):
             # no derivative: the parabola through the three latest points (Muller's step),
             # else the secant through the latest two

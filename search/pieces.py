@@ -250,7 +250,7 @@ def _edge(locate: Edge, known: dict) -> Tuple[float, int]:
 
 
 def earliest_on_pieces(pieces: Sequence[Piece], c1: float, c2: float, *, tol: float = 1e-4,
-                       method: str = "improved") -> PiecesResult:
+                       method: str = "improved", aim: float = 0.0, early: Optional[float] = None) -> PiecesResult:
     """The earliest admissible point (``c1 x + c2 >= t_r(x)``) over ``pieces``.
 
     Args:
@@ -259,6 +259,10 @@ def earliest_on_pieces(pieces: Sequence[Piece], c1: float, c2: float, *, tol: fl
         tol: tolerance on ``|t_o - t_r|`` [s] of a crossing.
         method: "newton" (safeguarded Newton with the pieces' ``dt_r``), "improved" (Algorithm
             4.2) or "bisection" (Algorithm 4.1) for the search phase.
+        aim: for "newton", the ``g = t_o - t_r`` [s] its steps aim at, 0 <= aim < tol (see
+            :func:`~.newton.run_newton_search`).
+        early: for "newton", an admissible point converges only where ``g < early`` [s]
+            (aim < early <= tol; default tol): an answer early by at most that.
     """
     plans = []
     for p in pieces:
@@ -286,7 +290,7 @@ def earliest_on_pieces(pieces: Sequence[Piece], c1: float, c2: float, *, tol: fl
         # the dip cells of the piece's own nodes, from its memo (the same as dip_cells would give)
         dips = (lambda k: _prefix_dips(p, c1, c2, k)) if p.memo is not None and xs == list(p.xs) else None
         res = first_crossing_tabulated(p.t_r, c1, c2, xs, values, tol=tol, method=method, dt_r=p.dt_r,
-                                       dip_bound=p.dip_bound, dips=dips)
+                                       dip_bound=p.dip_bound, dips=dips, aim=aim, early=early)
         spent += res.evaluations
         searched.append((xs[0], xs[-1]))
         iterates.extend(res.iterates)

@@ -161,7 +161,8 @@ def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float
                              method: str = "improved", valley_xtol: float = 1e-7,
                              max_iter: int = 200, dt_r: Optional[Callable[[float], Optional[float]]] = None,
                              dip_bound: Optional[DipBound] = None,
-                             dips: Optional[Callable[[int], Optional[List[Tuple[int, int]]]]] = None) -> CrossingResult:
+                             dips: Optional[Callable[[int], Optional[List[Tuple[int, int]]]]] = None,
+                             aim: float = 0.0, early: Optional[float] = None) -> CrossingResult:
     """Earliest x in ``[xs[0], xs[-1]]`` with ``g(x) = c1 x + c2 - t_r(x) >= 0``.
 
     Args:
@@ -180,6 +181,10 @@ def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float
         dips: the caller's :func:`dip_cells` of the first ``k`` points of ``xs`` (all with
             known values below ``t_o``), ``k -> cells`` or None where it has none (a memo kept
             across objects); None: computed here.
+        aim: for ``"newton"``, the g [s] its steps aim at (0 <= aim < tol; see
+            :func:`~.newton.run_newton_search`): an answer a little early rather than a little late.
+        early: for ``"newton"``, an admissible point converges only where ``g < early`` [s]
+            (aim < early <= tol; default tol).
 
     Returns:
         A :class:`CrossingResult`: kind ``"waiting"`` (admissible at ``xs[0]``), ``"crossing"``
@@ -190,6 +195,10 @@ def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float
     c1f, c2f, lof, hif, tolf, n = check_common(t_r, c1, c2, xs[0], xs[-1], tol, max_iter)
     if c1f <= 0.0:
         raise InvalidInput(f"c1 must be > 0 (1 / belt speed, in [s/m]), got {c1f!r}")
+    if not (isinstance(aim, (int, float)) and 0.0 <= aim < tolf):
+        raise InvalidInput(f"aim must be a number in [0, tol) [s], got {aim!r} (tol = {tolf!r})")
+    if early is not None and not (isinstance(early, (int, float)) and aim < early <= tolf):
+        raise InvalidInput(f"early must be a number in (aim, tol] [s], got {early!r} (aim = {aim!r}, tol = {tolf!r})")
     if not isinstance(method, str) or method not in METHODS:
         raise UnknownName("method", method if isinstance(method, str) else repr(method), METHODS)
     xs = [float(x) for x in xs]
@@ -234,13 +243,13 @@ def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float
                 bracket, m, start = _dip(ev, xp, lo_k, hi_k, valley_xtol, dip_bound)
                 if bracket is not None:
                     n_bracket = len(ev.calls)
-                    search = search_phase(ev, bracket[0], bracket[1], tolf, n, _XTOL, method, first=start)
+                    search = search_phase(ev, bracket[0], bracket[1], tolf, n, _XTOL, method, first=start, aim=aim, early=early)
                     return result("crossing", search.root, search.status, bracket, n_bracket, search, split=m)
         bracket = (xs[prev], xs[first])
         n_bracket = len(ev.calls)
         # the known nodes next to the bracket, for the first step of "newton"
         hints = [(xs[i], values[i]) for i in (prev - 1, first + 1) if 0 <= i < len(xs) and values[i] is not None]
-        search = search_phase(ev, bracket[0], bracket[1], tolf, n, _XTOL, method, hints)
+        search = search_phase(ev, bracket[0], bracket[1], tolf, n, _XTOL, method, hints, aim=aim, early=early)
         return result("crossing", search.root, search.status, bracket, n_bracket, search)
     # No admissible node: look for a dip narrower than the grid (see dip_cells).
     gk = [ev.g(xs[i]) for i in known]
@@ -255,7 +264,7 @@ def first_crossing_tabulated(t_r: Callable[[float], float], c1: float, c2: float
         n_bracket = len(ev.calls)
         if bracket is None:
             continue
-        search = search_phase(ev, bracket[0], bracket[1], tolf, n, _XTOL, method, first=start)
+        search = search_phase(ev, bracket[0], bracket[1], tolf, n, _XTOL, method, first=start, aim=aim, early=early)
         return result("crossing", search.root, search.status, bracket, n_bracket, search, split=m)
     return result("none", None, SearchStatus.NO_SIGN_CHANGE, None, n_bracket, split=m)
 

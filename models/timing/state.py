@@ -248,10 +248,19 @@ def synchronised_1(bounds: list) -> float:
 def state_duration_1(q_from: list, q_to: list, v_from: list, v_to: list, v_max: list, a_max: list,
                      lower: list | None = None, upper: list | None = None, tol: float = 1e-9) -> float:
     """:func:`state_durations` for one target, on plain lists (the same arithmetic)."""
+    return state_duration_bounds_1(q_from, q_to, v_from, v_to, v_max, a_max, lower, upper, tol)[0]
+
+
+def state_duration_bounds_1(q_from: list, q_to: list, v_from: list, v_to: list, v_max: list, a_max: list,
+                            lower: list | None = None, upper: list | None = None,
+                            tol: float = 1e-9) -> tuple[float, float, list]:
+    """``(T, fastest, bounds)``: :func:`state_duration_1` (inf where the range check fails), the
+    synchronised duration without the range check, and the joints' :func:`_bounds_1` (what a
+    later judge of a stretched motion to the same state reuses)."""
     n = len(q_from)
     ds = [q_to[j] - q_from[j] for j in range(n)]
     bounds = [_bounds_1(ds[j], v_from[j], v_to[j], v_max[j], a_max[j]) for j in range(n)]
-    T = synchronised_1(bounds)
+    fastest = T = synchronised_1(bounds)
     if lower is not None:
         for j in range(n):
             # p(t) <= v_max t and d - p(t) >= -v_max (T - t): every profile stays within
@@ -262,8 +271,8 @@ def state_duration_1(q_from: list, q_to: list, v_from: list, v_to: list, v_max: 
                 continue
             lo, hi = _range_1(T, ds[j], v_from[j], v_to[j], v_max[j], a_max[j])
             if q_from[j] + lo < lower[j] - tol or q_from[j] + hi > upper[j] + tol:
-                return math.inf
-    return T
+                return math.inf, fastest, bounds
+    return T, fastest, bounds
 
 
 def range_slack_1(T: float, q_from: list, ds: list, v_from: list, v_to: list, v_max: list, a_max: list,
