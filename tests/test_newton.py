@@ -147,3 +147,63 @@ def test_newton_is_the_default_and_reports_derivatives_beside_evaluations():
     assert sol.evaluations == d["table_evaluations"] + d["search_evaluations"]
     assert "derivative_evaluations" in d and d["derivative_evaluations"] >= 0
     assert d["search_evaluations"] == d["iterate_phases"].count("search") + d["iterate_phases"].count("bracket") + d["edge_evaluations"]
+
+
+# ------------------------------------------------------------------ the first step and the aim
+def _tabulated_case(t_r, dt_r, c1, c2, xs):
+    from intercept.search.tabulated import first_crossing_tabulated
+
+    def run(**kw):
+        f = Counted(t_r)
+        res = first_crossing_tabulated(f, c1, c2, xs, [t_r(x) for x in xs], tol=TOL, method="newton", dt_r=dt_r, **kw)
+        return res, f.n
+    return run
+
+
+def test_the_first_step_is_the_cubic_through_both_neighbouring_nodes():
+    """A cubic t_r: the cubic through the bracket's ends and the nodes on either side of it is
+    t_r itself, so Newton's first point is the crossing (to rounding): g there is ~1e-15 s, where
+    the parabola through three of the points misses by ~1e-4 s."""
+    t_r = lambda x: 1.4 - 0.9 * x + 0.6 * x ** 2 - 0.5 * x ** 3  # noqa: E731
+    c1, c2 = 1.2, 0.3
+    xs = np.linspace(0.0, 1.0, 11).tolist()
+    res, _ = _tabulated_case(t_r, None, c1, c2, xs)()
+    root = _reference(t_r, c1, c2, 0.0, 1.0)
+    first = res.search.iterates[0][0]
+    assert abs(first - root) < 1e-12
+    assert res.search.evaluations == 1 and abs(res.root - root) < 1e-12
+
+
+@pytest.mark.parametrize("aim", [2e-7, 1e-6])
+def test_aimed_steps_land_a_little_early_and_never_late(aim):
+    """g = t_o - t_r concave (t_r convex, not a polynomial): Newton's answers aimed at g = 0 are
+    late (g < 0) on some grids; aimed at ``aim`` (above the first step's error on a 1 cm grid) every
+    one is admissible (0 <= g), early by less than ``early``, and the catch time is within
+    ``2 early`` of the crossing's. (Where the model errs by more than the aim, an answer may still
+    be late by less than tol: plan() moves it on to the meeting.)"""
+    t_r = lambda x: 1.0 + 0.3 * math.exp(1.5 * x) - x  # noqa: E731
+    dt_r = lambda x: 0.45 * math.exp(1.5 * x) - 1.0  # noqa: E731
+    c1 = 1.1
+    c2 = t_r(0.7) - c1 * 0.7  # the first crossing at 0.7 m (the second one past 1 m)
+    root = _reference(t_r, c1, c2, 0.0, 1.0)
+    early = 5.0 * aim
+    late = 0
+    for shift in np.linspace(0.0, 0.009, 10):  # the crossing at other places in its cell
+        xs = (np.linspace(0.0, 1.0, 101) + shift).tolist()
+        plain, _ = _tabulated_case(t_r, dt_r, c1, c2, xs)()
+        late += plain.residual < 0.0
+        res, n = _tabulated_case(t_r, dt_r, c1, c2, xs)(aim=aim, early=early)
+        g = c1 * res.root + c2 - t_r(res.root)
+        assert 0.0 <= g < early, (shift, g)
+        assert abs(c1 * (res.root - root)) <= 2.0 * early
+        assert n <= 3
+    assert late >= 3  # the test can fail: unaimed answers are late here
+
+
+def test_aim_and_early_out_of_range_are_refused():
+    from intercept.exceptions import InvalidInput
+
+    run = _tabulated_case(lambda x: 2.0 - x, None, 1.0, 0.5, [0.0, 0.5, 1.0, 1.5])
+    for kw in ({"aim": TOL}, {"aim": -1e-9}, {"aim": 1e-6, "early": 1e-7}, {"aim": 0.0, "early": 2 * TOL}):
+        with pytest.raises(InvalidInput, match="aim|early"):
+            run(**kw)
