@@ -157,10 +157,27 @@ def state_durations(q_from, Q_to, V_to, v_from, v_max, a_max, lower=None, upper=
     T = synchronised_state_duration(t_min, b1, b2)
     if lower is None:
         return T
-    prof = state_profiles(T[..., None], d, v0, V_to, v_max, a_max)
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    # p(t) <= v_max t and d - p(t) >= -v_max (T - t): every profile stays within (d -+ v_max T) / 2
+    # of the start, so only targets with a joint that near its limits need the profiles
+    half = 0.5 * np.asarray(v_max, float) * T[..., None]
+    mid = q_from + 0.5 * d
+    with np.errstate(invalid="ignore"):
+        near = ((mid - half < lower) | (mid + half > upper)).any(axis=-1)
+    if not near.any():
+        return T
+    T = np.array(T, dtype=float, copy=True)
+    if T.ndim == 0 or near.all():
+        prof = state_profiles(T[..., None], d, v0, V_to, v_max, a_max)
+        lo, hi = profile_range(v0, *prof)
+        out = ((q_from + lo) < lower - tol) | ((q_from + hi) > upper + tol)
+        return np.where(out.any(axis=-1), np.inf, T)
+    dn, vn = d[near], np.broadcast_to(np.asarray(V_to, float), d.shape)[near]
+    prof = state_profiles(T[near][..., None], dn, v0, vn, v_max, a_max)
     lo, hi = profile_range(v0, *prof)
-    out = ((q_from + lo) < np.asarray(lower) - tol) | ((q_from + hi) > np.asarray(upper) + tol)
-    return np.where(out.any(axis=-1), np.inf, T)
+    out = ((q_from + lo) < lower - tol) | ((q_from + hi) > upper + tol)
+    T[near] = np.where(out.any(axis=-1), np.inf, T[near])
+    return T
 
 
 # ---------------------------------------------------------------------------------------------
