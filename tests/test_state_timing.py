@@ -88,6 +88,49 @@ def test_durations_and_ranges_equal_ruckig(seed):
     assert jumped >= 5  # the synchronised duration was moved past a blocked interval
 
 
+@pytest.mark.parametrize("batched", ["targets", "starts"])
+def test_batched_durations_with_position_limits_equal_ruckig_row_by_row(batched):
+    """state_durations on a batch (one start and many targets, as a table row; many moving starts
+    and one target at rest, as the carries) with position limits some rows come near and others
+    stay far from: each row is Ruckig's duration where Ruckig's trajectory (started at that row's
+    start) stays inside the limits to 1e-9, else inf (the rows far from the limits are cleared
+    by the bound |p - d/2| <= v_max T / 2 without their profiles)."""
+    rng = np.random.default_rng(11 if batched == "targets" else 12)
+    lower, upper = np.full(N_JOINTS, -1.2), np.full(N_JOINTS, 1.2)
+    checked = {"inf": 0, "finite": 0}
+    for _ in range(40):
+        V = rng.uniform(0.5, 4.0, N_JOINTS)
+        A = rng.uniform(1.0, 20.0, N_JOINTS)
+        m = 12
+        if batched == "targets":
+            q0 = rng.uniform(-1.0, 1.0, N_JOINTS)
+            v0 = rng.uniform(-1, 1, N_JOINTS) * V
+            Q = q0 + rng.normal(0.0, 1.0, (m, N_JOINTS)) * rng.choice([0.02, 0.3, 1.0], (m, 1))
+            VF = rng.uniform(-1, 1, (m, N_JOINTS)) * V
+            rows = [(q0, v0, Q[i], VF[i]) for i in range(m)]
+            got = state_durations(q0, Q, VF, v0, V, A, lower, upper)
+        else:
+            QS = rng.uniform(-1.0, 1.0, (m, N_JOINTS))
+            VS = rng.uniform(-1, 1, (m, N_JOINTS)) * V * rng.choice([0.05, 1.0], (m, 1))
+            place = rng.uniform(-0.5, 0.5, N_JOINTS)
+            rows = [(QS[i], VS[i], place, np.zeros(N_JOINTS)) for i in range(m)]
+            got = state_durations(QS, place[None, :], np.zeros((1, N_JOINTS)), VS, V, A, lower, upper)
+        for (qs, vs, qt, vt), T in zip(rows, got.tolist()):
+            tr = _ruckig(qt - qs, vs, vt, V, A)
+            r_lo, r_hi = position_range(tr)
+            inside = bool(np.all(qs + r_lo >= lower - 1e-9) and np.all(qs + r_hi <= upper + 1e-9))
+            margin = float(min(np.min(qs + r_lo - lower), np.min(upper - qs - r_hi)))
+            if abs(margin) < 1e-7:
+                continue  # on the limit: either verdict is the tolerance's
+            if inside:
+                assert T == pytest.approx(tr.duration, abs=1e-9)
+                checked["finite"] += 1
+            else:
+                assert T == math.inf
+                checked["inf"] += 1
+    assert checked["inf"] >= 40 and checked["finite"] >= 40, checked
+
+
 def test_blocked_intervals_equal_ruckig():
     rng = np.random.default_rng(7)
     found = 0

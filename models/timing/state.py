@@ -172,10 +172,13 @@ def state_durations(q_from, Q_to, V_to, v_from, v_max, a_max, lower=None, upper=
         lo, hi = profile_range(v0, *prof)
         out = ((q_from + lo) < lower - tol) | ((q_from + hi) > upper + tol)
         return np.where(out.any(axis=-1), np.inf, T)
-    dn, vn = d[near], np.broadcast_to(np.asarray(V_to, float), d.shape)[near]
-    prof = state_profiles(T[near][..., None], dn, v0, vn, v_max, a_max)
-    lo, hi = profile_range(v0, *prof)
-    out = ((q_from + lo) < lower - tol) | ((q_from + hi) > upper + tol)
+    def rows(x):  # x broadcast to the targets' shape, the rows near a limit
+        return np.broadcast_to(np.asarray(x, float), d.shape)[near]
+
+    qn, v0n = rows(q_from), rows(v0)
+    prof = state_profiles(T[near][..., None], d[near], v0n, rows(V_to), rows(v_max), rows(a_max))
+    lo, hi = profile_range(v0n, *prof)
+    out = ((qn + lo) < rows(lower) - tol) | ((qn + hi) > rows(upper) + tol)
     T[near] = np.where(out.any(axis=-1), np.inf, T[near])
     return T
 
