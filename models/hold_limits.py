@@ -98,6 +98,9 @@ class CurveLimits:
             last_reset = np.maximum.accumulate(np.where(pair, 0, np.arange(n)))
             q = raw + TWO_PI * (total - total[last_reset])
         self.q = q
+        self._q_rows = [row if all(math.isfinite(v) for v in row) else None for row in q.tolist()]
+        self._rev_l = self._rev.tolist()
+        self._hint = 0  # the index among the IK solutions where the label was found last
         self.ok = ok.copy()
         self._jumps = np.nonzero(jump)[0].tolist()  # node i: a switch in the cell (i - 1, i)
         self._switches: dict = {}
@@ -141,14 +144,30 @@ class CurveLimits:
 
     def point(self, x: float, near: int) -> np.ndarray | None:
         """The curve's configuration at ``x`` [m] unwrapped like node ``near``, None if the branch
-        has no solution there or it is far from that node's."""
-        for qs, lab in self.backend.solve_list(float(x)):
-            if lab == self.label:
-                q = np.asarray(qs, dtype=float)
-                ref = self.q[near]
-                q = np.where(self._rev, q + TWO_PI * np.round((ref - q) / TWO_PI), q)
-                return q if np.max(np.abs(q - ref)) <= JUMP else None
-        return None
+        has no solution there or it is far from that node's (plain Python: the scalar hot path of
+        the located limits)."""
+        ref = self._q_rows[near]
+        if ref is None:
+            return None
+        sols = self.backend.solve_list(float(x))
+        qs = getattr(sols, "qs", None)
+        if qs is not None:  # labels on demand, the one found last time first
+            order = [self._hint] + [i for i in range(len(qs)) if i != self._hint] if self._hint < len(qs) else range(len(qs))
+            raw = next((qs[i] for i in order if sols.label(i) == self.label), None)
+            if raw is not None:
+                self._hint = qs.index(raw)
+        else:
+            raw = next((q for q, lab in sols if lab == self.label), None)
+        if raw is None:
+            return None
+        out = []
+        for v, r, rev in zip(raw, ref, self._rev_l):
+            if rev:
+                v = v + TWO_PI * round((r - v) / TWO_PI)
+            if not abs(v - r) <= JUMP:
+                return None
+            out.append(v)
+        return np.array(out)
 
     def _va_at(self, x: float, near: int) -> float:
         q = self.point(x, near)
