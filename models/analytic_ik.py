@@ -323,9 +323,19 @@ class AnalyticIK:
             return np.zeros((0, 6)), np.zeros(0, dtype=int), np.zeros(0, dtype=int)
         calc = self._solver.calculate_IK  # a loop beats calculate_IK_batched's thread start-up here
         sols = [calc(P[i]) for i in range(n)]
-        Q = np.concatenate([np.asarray(sol.Q, dtype=float).reshape(-1, 6) for sol in sols])
-        ls = np.concatenate([np.asarray(sol.is_LS, dtype=bool).reshape(-1) for sol in sols])
-        owner = np.repeat(np.arange(n), [len(sol.is_LS) for sol in sols])
+        Q = ls = None
+        try:  # as many solutions for every pose (EAIK's 8): one array, no copies per pose
+            Q = np.array([sol.Q for sol in sols], dtype=float)
+            ls = np.array([sol.is_LS for sol in sols], dtype=bool)
+        except ValueError:  # ragged
+            pass
+        if Q is not None and Q.ndim == 3 and Q.shape[2] == 6 and ls.shape == Q.shape[:2]:
+            owner = np.repeat(np.arange(n), Q.shape[1])
+            Q, ls = Q.reshape(-1, 6), ls.reshape(-1)
+        else:
+            Q = np.concatenate([np.asarray(sol.Q, dtype=float).reshape(-1, 6) for sol in sols])
+            ls = np.concatenate([np.asarray(sol.is_LS, dtype=bool).reshape(-1) for sol in sols])
+            owner = np.repeat(np.arange(n), [len(sol.is_LS) for sol in sols])
         keep = ~ls
         Q, owner = Q[keep], owner[keep]
         pw = np.einsum("nij,j->ni", P[:, :3, :3], self._pw_tool) + P[:, :3, 3] - self._p1

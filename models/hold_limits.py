@@ -29,11 +29,10 @@ from collections import OrderedDict
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from intercept.search.roots import sign_boundary
 
-from .hold import SINGULAR_COND, belt_twist, target_state, tool_acceleration
+from .hold import SINGULAR_COND, _jacobians, belt_twist, target_state, tool_acceleration
 
 __all__ = ["CurveLimits", "curve_limits", "merge"]
 
@@ -116,14 +115,10 @@ class CurveLimits:
     def _va_slacks(self, Q: np.ndarray) -> np.ndarray:
         """:meth:`_va_slack` of every row of ``Q`` (the inverses and products in one batch)."""
         robot = self.robot
-        model, data, fid = robot.model, robot.data, robot.tool_frame_id
-        frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         m, nq = Q.shape
         if nq != 6:
             return np.array([self._va_slack(q) for q in Q])
-        J = np.empty((m, 6, nq))
-        for i in range(m):
-            J[i] = pin.computeFrameJacobian(model, data, Q[i], fid, frame)
+        J = _jacobians(robot, Q)
         try:
             inv = np.linalg.inv(J)
         except np.linalg.LinAlgError:  # one exactly singular: row by row

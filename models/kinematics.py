@@ -1,0 +1,109 @@
+"""The tool frame's Jacobian for many configurations in one NumPy batch (a serial chain of
+axis-aligned revolute joints, as the shipped arms and most industrial ones).
+
+Pinocchio computes one configuration per call, from Python a loop of ~1.5 us calls; the
+velocity-matched tables ask for the target velocity ``J(q)^-1 [v; 0]`` of every IK solution at
+every node (hundreds to a thousand at once). :class:`BatchKinematics` composes the joint frames
+of all configurations at once from the model's own joint placements and axes (a joint turning
+about its x, y or z axis mixes two columns of its frame) and forms the Jacobian in Pinocchio's
+``LOCAL_WORLD_ALIGNED`` frame (world axes at the tool origin): ``J = [z_i x (p_f - p_i); z_i]``
+per joint ``i`` (world axis ``z_i``, origin ``p_i``, tool origin ``p_f``). Tested equal to
+``pinocchio.computeFrameJacobian`` to 1e-12 on random configurations of both shipped robots
+(``tests/test_kinematics.py``). A model with another joint type, a branching chain or
+``nq != nv`` has no batch (:func:`batch_kinematics` returns None: the callers loop over
+Pinocchio), and below :data:`MIN_BATCH` configurations the loop is faster.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["BatchKinematics", "batch_kinematics", "MIN_BATCH"]
+
+#: Fewer configurations than this: Pinocchio's loop is as fast (the batch's fixed cost ~0.1 ms).
+MIN_BATCH = 96
+
+_AXES = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
+# per axis k, the columns (u, w) of a frame turned by q about its k-th axis: u' = c u + s w, w' = c w - s u
+_TURN = {0: (1, 2), 1: (2, 0), 2: (0, 1)}
+
+
+class BatchKinematics:
+    """Batched tool-frame Jacobians of a serial chain of axis-aligned revolute joints (see the
+    module docstring)."""
+
+    def __init__(self, rotations: list, translations: list, axes: list, tool_translation: np.ndarray):
+        eye = np.eye(3)
+        self._R = [None if np.array_equal(r, eye) else np.asarray(r, dtype=float) for r in rotations]
+        self._p = [np.asarray(p, dtype=float) for p in translations]  # joint origins in their parent
+        self._k = list(axes)  # each joint's axis: 0, 1, 2 (x, y, z of its own frame)
+        self._pf = np.asarray(tool_translation, dtype=float)
+        self.nq = len(axes)
+
+    @classmethod
+    def of(cls, model, frame_id: int) -> "BatchKinematics | None":
+        """The batch of ``model``'s frame ``frame_id``, or None where it does not apply (a joint
+        that is not an axis-aligned revolute one, a branching chain up to the frame, ``nq != nv``,
+        the frame not on the last joint)."""
+        if model.nq != model.nv:
+            return None
+        frame = model.frames[frame_id]
+        parent = int(frame.parentJoint)
+        if parent != model.njoints - 1 or parent != model.nq:
+            return None
+        rotations, translations, axes = [], [], []
+        for i in range(1, model.njoints):
+            k = _AXES.get(model.joints[i].shortname())
+            if int(model.parents[i]) != i - 1 or k is None:
+                return None
+            M = model.jointPlacements[i]
+            rotations.append(M.rotation.copy())
+            translations.append(M.translation.copy())
+            axes.append(k)
+        return cls(rotations, translations, axes, frame.placement.translation.copy())
+
+    def jacobians(self, Q: np.ndarray) -> np.ndarray:
+        """``(m, 6, nq)``: the tool frame's Jacobians (``LOCAL_WORLD_ALIGNED``, rows linear then
+        angular) at the rows of ``Q`` (m, nq)."""
+        Q = np.asarray(Q, dtype=float)
+        m, n = len(Q), self.nq
+        # the frame's axes as columns, configurations last (contiguous): R[:, k] is axis k (3, m)
+        R = np.zeros((3, 3, m))
+        R[0, 0] = R[1, 1] = R[2, 2] = 1.0
+        p = np.zeros((3, m))
+        J = np.empty((6, n, m))
+        P = np.empty((n, 3, m))
+        C, S = np.cos(Q.T), np.sin(Q.T)
+        for i, (Ri, pi, k) in enumerate(zip(self._R, self._p, self._k)):
+            for j in range(3):  # the joint's origin in the parent's frame
+                if pi[j] != 0.0:
+                    p = p + R[:, j] * pi[j]
+            if Ri is not None:  # R <- R Ri: axis k' = sum_j axis j * Ri[j, k']
+                R = np.einsum("ijm,jk->ikm", R, Ri, optimize=False)
+            J[3:, i] = R[:, k]
+            P[i] = p
+            u, w = _TURN[k]
+            c, s = C[i], S[i]
+            cu, cw = R[:, u].copy(), R[:, w].copy()
+            R[:, u] = c * cu + s * cw
+            R[:, w] = c * cw - s * cu
+        pf = p + R[:, 0] * self._pf[0] + R[:, 1] * self._pf[1] + R[:, 2] * self._pf[2]
+        d = pf[None] - P  # (n, 3, m)
+        Z = J[3:]  # (3, n, m)
+        J[0] = Z[1] * d[:, 2] - Z[2] * d[:, 1]
+        J[1] = Z[2] * d[:, 0] - Z[0] * d[:, 2]
+        J[2] = Z[0] * d[:, 1] - Z[1] * d[:, 0]
+        return J.transpose(2, 0, 1)
+
+
+def batch_kinematics(robot) -> BatchKinematics | None:
+    """``robot``'s :class:`BatchKinematics` of its tool frame (built once, kept on the robot),
+    None where the batch does not apply."""
+    hit = getattr(robot, "_batch_kinematics", False)
+    if hit is False:
+        hit = BatchKinematics.of(robot.model, robot.tool_frame_id)
+        try:
+            robot._batch_kinematics = hit
+        except AttributeError:  # a robot-like object without a place for it: built each time
+            pass
+    return hit
