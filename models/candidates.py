@@ -139,23 +139,27 @@ class CandidatesMixin:
             durations = self.matched_durations(np.array([c[0] for c in out]), raw, np.arange(len(out))).tolist()
             out = [(t, lab, direction, dur) for (t, lab, direction, _), dur in zip(out, durations)]
         elif batch:  # a few: in plain Python, one Jacobian per IK solution
-            states: dict = {}
+            states: dict = {}  # id of the IK solution -> (its state, its qd list, the last bounds)
             for i, (t, lab, direction, _) in enumerate(out):
                 key = id(raws[i])
-                if key not in states:
-                    states[key] = self._jacobian_state(raws[i])
-                st = states[key]
-                qd = None if st is None else st[0].tolist()
-                if qd is not None:
-                    for x, v in zip(qd, self._v_l):
-                        if x > v or -x > v:
-                            qd = None
-                            break
+                hit = states.get(key)
+                if hit is None:
+                    st = self._jacobian_state(raws[i])
+                    qd = None if st is None else st[0].tolist()
+                    if qd is not None:
+                        for x, v in zip(qd, self._v_l):
+                            if x > v or -x > v:
+                                qd = None
+                                break
+                    hit = states[key] = [st, qd, None]
+                st, qd, shared = hit
                 if qd is None:
                     dur = math.inf
-                else:
+                else:  # the other base direction of the same solution: only joint 0's bounds differ
                     dur, fastest, bounds = state_duration_bounds_1(
-                        self._q0_l, t, self._v0_l, qd, self._v_l, self._a_l, self._lo_l, self._hi_l)
+                        self._q0_l, t, self._v0_l, qd, self._v_l, self._a_l, self._lo_l, self._hi_l,
+                        shared=shared)
+                    hit[2] = bounds
                     st = (st[0], st[1], (fastest, bounds))  # the approach check reuses the bounds
                 if st is not None:
                     self._remember_state(t, st)

@@ -163,23 +163,26 @@ def state_durations(q_from, Q_to, V_to, v_from, v_max, a_max, lower=None, upper=
     half = 0.5 * np.asarray(v_max, float) * T[..., None]
     mid = q_from + 0.5 * d
     with np.errstate(invalid="ignore"):
-        near = ((mid - half < lower) | (mid + half > upper)).any(axis=-1)
+        near = (mid - half < lower) | (mid + half > upper)  # per target and joint
     if not near.any():
         return T
-    T = np.array(T, dtype=float, copy=True)
-    if T.ndim == 0 or near.all():
+    if T.ndim == 0:
         prof = state_profiles(T[..., None], d, v0, V_to, v_max, a_max)
         lo, hi = profile_range(v0, *prof)
         out = ((q_from + lo) < lower - tol) | ((q_from + hi) > upper + tol)
         return np.where(out.any(axis=-1), np.inf, T)
-    def rows(x):  # x broadcast to the targets' shape, the rows near a limit
+    T = np.array(T, dtype=float, copy=True)
+
+    def at(x):  # x broadcast to the targets' shape, at the (target, joint) pairs near a limit
         return np.broadcast_to(np.asarray(x, float), d.shape)[near]
 
-    qn, v0n = rows(q_from), rows(v0)
-    prof = state_profiles(T[near][..., None], d[near], v0n, rows(V_to), rows(v_max), rows(a_max))
+    rows = np.nonzero(near.reshape(-1, d.shape[-1]))[0]
+    qn, v0n = at(q_from), at(v0)
+    prof = state_profiles(T.reshape(-1)[rows], d[near], v0n, at(V_to), at(v_max), at(a_max))
     lo, hi = profile_range(v0n, *prof)
-    out = ((qn + lo) < rows(lower) - tol) | ((qn + hi) > rows(upper) + tol)
-    T[near] = np.where(out.any(axis=-1), np.inf, T[near])
+    out = ((qn + lo) < at(lower) - tol) | ((qn + hi) > at(upper) + tol)
+    if out.any():
+        T.reshape(-1)[np.unique(rows[out])] = np.inf
     return T
 
 
@@ -273,13 +276,18 @@ def state_duration_1(q_from: list, q_to: list, v_from: list, v_to: list, v_max: 
 
 def state_duration_bounds_1(q_from: list, q_to: list, v_from: list, v_to: list, v_max: list, a_max: list,
                             lower: list | None = None, upper: list | None = None,
-                            tol: float = 1e-9) -> tuple[float, float, list]:
+                            tol: float = 1e-9, shared: list | None = None) -> tuple[float, float, list]:
     """``(T, fastest, bounds)``: :func:`state_duration_1` (inf where the range check fails), the
     synchronised duration without the range check, and the joints' :func:`_bounds_1` (what a
-    later judge of a stretched motion to the same state reuses)."""
+    later judge of a stretched motion to the same state reuses). ``shared``: the bounds of a
+    target state equal to this one but for joint 0 (the other base direction of one IK
+    solution): only joint 0's are computed."""
     n = len(q_from)
     ds = [q_to[j] - q_from[j] for j in range(n)]
-    bounds = [_bounds_1(ds[j], v_from[j], v_to[j], v_max[j], a_max[j]) for j in range(n)]
+    if shared is not None:
+        bounds = [_bounds_1(ds[0], v_from[0], v_to[0], v_max[0], a_max[0])] + shared[1:]
+    else:
+        bounds = [_bounds_1(ds[j], v_from[j], v_to[j], v_max[j], a_max[j]) for j in range(n)]
     fastest = T = synchronised_1(bounds)
     if lower is not None:
         for j in range(n):
