@@ -166,11 +166,6 @@ def state_durations(q_from, Q_to, V_to, v_from, v_max, a_max, lower=None, upper=
         near = (mid - half < lower) | (mid + half > upper)  # per target and joint
     if not near.any():
         return T
-    if T.ndim == 0:
-        prof = state_profiles(T[..., None], d, v0, V_to, v_max, a_max)
-        lo, hi = profile_range(v0, *prof)
-        out = ((q_from + lo) < lower - tol) | ((q_from + hi) > upper + tol)
-        return np.where(out.any(axis=-1), np.inf, T)
     T = np.array(T, dtype=float, copy=True)
 
     def at(x):  # x broadcast to the targets' shape, at the (target, joint) pairs near a limit
