@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from .kinematics import tool_jacobians
 
 __all__ = ["CATCH_RULES", "HOLD_STEP", "MAX_HOLD", "target_velocity", "target_velocities", "jacobian_inverse", "tool_acceleration", "target_state", "follow_belt", "hold_violation"]
 
@@ -82,24 +83,6 @@ def target_velocity(robot: Any, conveyor: Any, q: Any, twist: np.ndarray | None 
     return _solve(J, belt_twist(conveyor) if twist is None else twist)
 
 
-def _jacobians(robot: Any, Q: np.ndarray) -> np.ndarray:
-    """The tool Jacobians (m, 6, nq) at the rows of ``Q``: one NumPy batch for many rows of a
-    serial revolute arm (:mod:`~intercept.models.kinematics`, equal to Pinocchio's), else
-    Pinocchio row by row."""
-    from .kinematics import MIN_BATCH, batch_kinematics
-
-    m = len(Q)
-    if m >= MIN_BATCH:
-        bk = batch_kinematics(robot)
-        if bk is not None:
-            return bk.jacobians(Q)
-    J = np.empty((m, 6, robot.nq))
-    model, data, fid, frame = robot.model, robot.data, robot.tool_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    for i in range(m):
-        J[i] = pin.computeFrameJacobian(model, data, Q[i], fid, frame)
-    return J
-
-
 def target_velocities(robot: Any, conveyor: Any, Q: Any) -> tuple[np.ndarray, np.ndarray]:
     """:func:`target_velocity` for every row of ``Q`` (m, nq) in one batch: ``(qd (m, nq),
     ok (m,))``, ``ok`` False (and ``qd`` NaN) where the configuration is singular (the same
@@ -110,7 +93,7 @@ def target_velocities(robot: Any, conveyor: Any, Q: Any) -> tuple[np.ndarray, np
     qd = np.full((m, nq), np.nan)
     if m == 0:
         return qd, np.zeros(0, dtype=bool)
-    J = _jacobians(robot, Q)
+    J = tool_jacobians(robot, Q)
     if nq == 6:
         try:
             inv = np.linalg.inv(J)

@@ -32,7 +32,8 @@ import numpy as np
 
 from intercept.search.roots import sign_boundary
 
-from .hold import SINGULAR_COND, _jacobians, belt_twist, target_state, tool_acceleration
+from .hold import SINGULAR_COND, belt_twist, target_state, tool_acceleration
+from .kinematics import tool_jacobians
 
 __all__ = ["CurveLimits", "curve_limits", "merge"]
 
@@ -118,7 +119,7 @@ class CurveLimits:
         m, nq = Q.shape
         if nq != 6:
             return np.array([self._va_slack(q) for q in Q])
-        J = _jacobians(robot, Q)
+        J = tool_jacobians(robot, Q)
         try:
             inv = np.linalg.inv(J)
         except np.linalg.LinAlgError:  # one exactly singular: row by row

@@ -17,8 +17,9 @@ Pinocchio), and below :data:`MIN_BATCH` configurations the loop is faster.
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
-__all__ = ["BatchKinematics", "batch_kinematics", "MIN_BATCH"]
+__all__ = ["BatchKinematics", "batch_kinematics", "tool_jacobians", "MIN_BATCH"]
 
 #: Fewer configurations than this: Pinocchio's loop is as fast (the batch's fixed cost ~0.1 ms).
 MIN_BATCH = 96
@@ -107,3 +108,19 @@ def batch_kinematics(robot) -> BatchKinematics | None:
         except AttributeError:  # a robot-like object without a place for it: built each time
             pass
     return hit
+
+
+def tool_jacobians(robot, Q: np.ndarray) -> np.ndarray:
+    """The tool Jacobians (m, 6, nq) (``LOCAL_WORLD_ALIGNED``) at the rows of ``Q``: one batch
+    from :data:`MIN_BATCH` rows on where the arm allows, else Pinocchio row by row."""
+    Q = np.asarray(Q, dtype=float)
+    m = len(Q)
+    if m >= MIN_BATCH:
+        bk = batch_kinematics(robot)
+        if bk is not None:
+            return bk.jacobians(Q)
+    J = np.empty((m, 6, robot.nq))
+    model, data, fid, frame = robot.model, robot.data, robot.tool_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    for i in range(m):
+        J[i] = pin.computeFrameJacobian(model, data, Q[i], fid, frame)
+    return J

@@ -19,7 +19,8 @@ import numpy as np
 import pinocchio as pin
 
 from .arrival_table import TWO_PI
-from .hold import _jacobians, belt_twist, hold_samples
+from .hold import belt_twist, hold_samples
+from .kinematics import tool_jacobians
 
 __all__ = ["tracking_state", "tracking_states", "hold_path", "hold_end_states", "HOLD_SCREEN_STEP"]
 
@@ -36,7 +37,7 @@ def tracking_states(robot, conveyor, Q, twist=None):
     Q = np.asarray(Q, dtype=float).reshape(-1, robot.nq)
     rhs = belt_twist(conveyor) if twist is None else twist
     frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    J = _jacobians(robot, Q)
+    J = tool_jacobians(robot, Q)
     QD = _solve_rows(J, np.broadcast_to(rhs, (len(Q), 6)))
     zero = np.zeros(robot.nq)
     A = np.empty((len(Q), 6))
