@@ -32,8 +32,8 @@ import numpy as np
 
 from intercept.search.roots import sign_boundary
 
-from .hold import SINGULAR_COND, belt_twist, target_state, tool_acceleration
-from .kinematics import tool_jacobians
+from .hold import SINGULAR_COND, belt_twist, target_state
+from .kinematics import tool_accelerations, tool_jacobians
 
 __all__ = ["CurveLimits", "curve_limits", "merge"]
 
@@ -126,7 +126,7 @@ class CurveLimits:
             return np.array([self._va_slack(q) for q in Q])
         cond = np.abs(J).sum(axis=1).max(axis=1) * np.abs(inv).sum(axis=1).max(axis=1)
         qd = inv @ belt_twist(self.conveyor)
-        acc = np.array([tool_acceleration(robot, Q[i], qd[i]) for i in range(m)])
+        acc = tool_accelerations(robot, Q, qd)
         qdd = -np.einsum("mij,mj->mi", inv, acc)
         out = np.minimum(np.min(1.0 - np.abs(qd) / self._v, axis=1), np.min(1.0 - np.abs(qdd) / self._a, axis=1))
         return np.where((cond <= SINGULAR_COND) & np.isfinite(cond), out, -1.0)

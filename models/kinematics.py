@@ -19,10 +19,13 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["BatchKinematics", "batch_kinematics", "tool_jacobians", "MIN_BATCH"]
+__all__ = ["BatchKinematics", "batch_kinematics", "tool_jacobians", "tool_accelerations", "MIN_BATCH", "MIN_ACCELERATION_BATCH"]
 
 #: Fewer configurations than this: Pinocchio's loop is as fast (the batch's fixed cost ~0.1 ms).
 MIN_BATCH = 96
+
+#: Fewer than this: Pinocchio's loop of accelerations is as fast (one costs ~15 us from Python).
+MIN_ACCELERATION_BATCH = 8
 
 _AXES = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
 # per axis k, the columns (u, w) of a frame turned by q about its k-th axis: u' = c u + s w, w' = c w - s u
@@ -66,6 +69,35 @@ class BatchKinematics:
     def jacobians(self, Q: np.ndarray) -> np.ndarray:
         """``(m, 6, nq)``: the tool frame's Jacobians (``LOCAL_WORLD_ALIGNED``, rows linear then
         angular) at the rows of ``Q`` (m, nq)."""
+        return self._chain(Q)[0].transpose(2, 0, 1)
+
+    def accelerations(self, Q: np.ndarray, QD: np.ndarray) -> np.ndarray:
+        """``(m, 6)``: ``dJ/dt qd``, the tool origin's classical acceleration (world axes, linear
+        then angular) at the rows of ``Q`` moving at the rows of ``QD`` with no joint
+        acceleration (Pinocchio's ``getFrameClassicalAcceleration`` in ``LOCAL_WORLD_ALIGNED``).
+        Per joint ``i`` with world axis ``z_i`` at ``p_i``: the axis turns with the links before it,
+        ``dz_i = w_i x z_i`` (``w_i = sum_{k<i} z_k qd_k``), its origin moves at ``v_i``, so
+        ``a = sum_i qd_i [dz_i x (p_f - p_i) + z_i x (v_f - v_i); dz_i]``."""
+        J, Z, P, pf = self._chain(Q)
+        W = Z * np.asarray(QD, dtype=float).T[None]  # (3, n, m): z_k qd_k
+        n = self.nq
+        w_prev = np.zeros_like(W)  # the angular velocity of the link carrying joint i's axis
+        w_prev[:, 1:] = np.cumsum(W[:, :-1], axis=1)
+        Pt = P.transpose(1, 0, 2)  # (3, n, m)
+        X = np.cross(W, Pt, axis=0)  # z_k qd_k x p_k
+        x_prev = np.zeros_like(X)
+        x_prev[:, 1:] = np.cumsum(X[:, :-1], axis=1)
+        v = np.cross(w_prev, Pt, axis=0) - x_prev  # each joint origin's velocity
+        w_all = w_prev[:, n - 1] + W[:, n - 1]
+        v_f = np.cross(w_all, pf, axis=0) - (x_prev[:, n - 1] + X[:, n - 1])  # the tool origin's
+        dZ = np.cross(w_prev, Z, axis=0)
+        lin = np.cross(dZ, pf[:, None] - Pt, axis=0) + np.cross(Z, v_f[:, None] - v, axis=0)
+        qd = np.asarray(QD, dtype=float).T[None]
+        return np.concatenate([(lin * qd).sum(axis=1), (dZ * qd).sum(axis=1)]).T
+
+    def _chain(self, Q: np.ndarray):
+        """The Jacobians (6, n, m), the joint axes Z (3, n, m) and origins P (n, 3, m) and the
+        tool origin (3, m) of the rows of ``Q``."""
         Q = np.asarray(Q, dtype=float)
         m, n = len(Q), self.nq
         # the frame's axes as columns, configurations last (contiguous): R[:, k] is axis k (3, m)
@@ -94,7 +126,7 @@ class BatchKinematics:
         J[0] = Z[1] * d[:, 2] - Z[2] * d[:, 1]
         J[1] = Z[2] * d[:, 0] - Z[0] * d[:, 2]
         J[2] = Z[0] * d[:, 1] - Z[1] * d[:, 0]
-        return J.transpose(2, 0, 1)
+        return J, Z, P, pf
 
 
 def batch_kinematics(robot) -> BatchKinematics | None:
@@ -124,3 +156,23 @@ def tool_jacobians(robot, Q: np.ndarray) -> np.ndarray:
     for i in range(m):
         J[i] = pin.computeFrameJacobian(model, data, Q[i], fid, frame)
     return J
+
+
+def tool_accelerations(robot, Q: np.ndarray, QD: np.ndarray) -> np.ndarray:
+    """``dJ/dt qd`` (m, 6) at the rows of ``Q`` moving at the rows of ``QD`` (the tool's classical
+    acceleration, world axes, no joint acceleration): one batch from
+    :data:`MIN_ACCELERATION_BATCH` rows on where the arm allows, else Pinocchio row by row."""
+    Q, QD = np.asarray(Q, dtype=float), np.asarray(QD, dtype=float)
+    m = len(Q)
+    if m >= MIN_ACCELERATION_BATCH:
+        bk = batch_kinematics(robot)
+        if bk is not None:
+            return bk.accelerations(Q, QD)
+    model, data, fid, frame = robot.model, robot.data, robot.tool_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    out = np.empty((m, 6))
+    for i in range(m):
+        pin.forwardKinematics(model, data, Q[i], QD[i], np.zeros(model.nv))
+        pin.updateFramePlacements(model, data)
+        a = pin.getFrameClassicalAcceleration(model, data, fid, frame)
+        out[i, :3], out[i, 3:] = a.linear, a.angular
+    return out

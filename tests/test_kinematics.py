@@ -1,4 +1,5 @@
-"""The batched tool Jacobians (models/kinematics.py) against Pinocchio's computeFrameJacobian."""
+"""The batched tool Jacobians and accelerations (models/kinematics.py) against Pinocchio's
+computeFrameJacobian and getFrameClassicalAcceleration."""
 
 from __future__ import annotations
 
@@ -50,6 +51,43 @@ def test_a_sample_arm_with_rotated_joint_frames_and_a_tool_offset():
     assert bk is not None
     Q = np.random.default_rng(4).uniform(-3, 3, (200, model.nq))
     np.testing.assert_allclose(bk.jacobians(Q), _pinocchio(model, data, fid, Q), rtol=0, atol=1e-12)
+
+
+def _pinocchio_accelerations(model, data, fid, Q, QD):
+    out = []
+    for q, qd in zip(Q, QD):
+        pin.forwardKinematics(model, data, q, qd, np.zeros(model.nv))
+        pin.updateFramePlacements(model, data)
+        a = pin.getFrameClassicalAcceleration(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        out.append(np.concatenate([a.linear, a.angular]))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("name, robot", _robots(), ids=[n for n, _ in _robots()])
+def test_batched_accelerations_equal_pinocchio(name, robot, monkeypatch):
+    rng = np.random.default_rng(6)
+    Q = np.vstack([rng.uniform(-2 * np.pi, 2 * np.pi, (300, 6)), np.zeros((1, 6))])
+    QD = np.vstack([rng.uniform(-3, 3, (300, 6)), np.ones((1, 6))])
+    want = _pinocchio_accelerations(robot.model, robot.data, robot.tool_frame_id, Q, QD)
+    assert np.abs(want).max() > 1.0
+    np.testing.assert_allclose(batch_kinematics(robot).accelerations(Q, QD), want, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(K.tool_accelerations(robot, Q, QD), want, rtol=0, atol=1e-11)
+    monkeypatch.setattr(K, "MIN_ACCELERATION_BATCH", 10**9)  # Pinocchio's loop
+    np.testing.assert_allclose(K.tool_accelerations(robot, Q[:5], QD[:5]), want[:5], rtol=0, atol=1e-12)
+    # the one-configuration routine of the holds
+    np.testing.assert_allclose(hold.tool_acceleration(robot, Q[3], QD[3]), want[3], rtol=0, atol=1e-12)
+
+
+def test_sample_arm_accelerations_equal_pinocchio():
+    model = pin.buildSampleModelManipulator()
+    last = model.njoints - 1
+    place = pin.SE3(pin.rpy.rpyToMatrix(-0.4, 0.1, 0.7), np.array([0.03, 0.04, -0.09]))
+    fid = model.addFrame(pin.Frame("tool", last, model.getFrameId(model.names[last]), place, pin.FrameType.OP_FRAME))
+    data = model.createData()
+    rng = np.random.default_rng(7)
+    Q, QD = rng.uniform(-3, 3, (200, model.nq)), rng.uniform(-2, 2, (200, model.nq))
+    np.testing.assert_allclose(BatchKinematics.of(model, fid).accelerations(Q, QD),
+                               _pinocchio_accelerations(model, data, fid, Q, QD), rtol=0, atol=1e-11)
 
 
 def test_unsupported_models_have_no_batch():
