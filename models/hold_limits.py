@@ -33,7 +33,7 @@ import numpy as np
 from intercept.search.roots import sign_boundary
 
 from .hold import SINGULAR_COND, belt_twist, target_state
-from .kinematics import tool_accelerations, tool_jacobians
+from .kinematics import MIN_ACCELERATION_BATCH, batch_kinematics, tool_accelerations, tool_jacobians
 
 __all__ = ["CurveLimits", "curve_limits", "merge"]
 
@@ -119,14 +119,16 @@ class CurveLimits:
         m, nq = Q.shape
         if nq != 6:
             return np.array([self._va_slack(q) for q in Q])
-        J = tool_jacobians(robot, Q)
+        bk = batch_kinematics(robot) if m >= MIN_ACCELERATION_BATCH else None
+        chain = bk.chain(Q) if bk is not None else None  # the Jacobians and accelerations of one pass
+        J = chain[0].transpose(2, 0, 1) if chain is not None else tool_jacobians(robot, Q)
         try:
             inv = np.linalg.inv(J)
         except np.linalg.LinAlgError:  # one exactly singular: row by row
             return np.array([self._va_slack(q) for q in Q])
         cond = np.abs(J).sum(axis=1).max(axis=1) * np.abs(inv).sum(axis=1).max(axis=1)
         qd = inv @ belt_twist(self.conveyor)
-        acc = tool_accelerations(robot, Q, qd)
+        acc = bk.accelerations(Q, qd, chain) if chain is not None else tool_accelerations(robot, Q, qd)
         qdd = -np.einsum("mij,mj->mi", inv, acc)
         out = np.minimum(np.min(1.0 - np.abs(qd) / self._v, axis=1), np.min(1.0 - np.abs(qdd) / self._a, axis=1))
         return np.where((cond <= SINGULAR_COND) & np.isfinite(cond), out, -1.0)

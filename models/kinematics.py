@@ -69,35 +69,37 @@ class BatchKinematics:
     def jacobians(self, Q: np.ndarray) -> np.ndarray:
         """``(m, 6, nq)``: the tool frame's Jacobians (``LOCAL_WORLD_ALIGNED``, rows linear then
         angular) at the rows of ``Q`` (m, nq)."""
-        return self._chain(Q)[0].transpose(2, 0, 1)
+        return self.chain(Q)[0].transpose(2, 0, 1)
 
-    def accelerations(self, Q: np.ndarray, QD: np.ndarray) -> np.ndarray:
+    def accelerations(self, Q: np.ndarray, QD: np.ndarray, chain=None) -> np.ndarray:
         """``(m, 6)``: ``dJ/dt qd``, the tool origin's classical acceleration (world axes, linear
         then angular) at the rows of ``Q`` moving at the rows of ``QD`` with no joint
         acceleration (Pinocchio's ``getFrameClassicalAcceleration`` in ``LOCAL_WORLD_ALIGNED``).
         Per joint ``i`` with world axis ``z_i`` at ``p_i``: the axis turns with the links before it,
         ``dz_i = w_i x z_i`` (``w_i = sum_{k<i} z_k qd_k``), its origin moves at ``v_i``, so
-        ``a = sum_i qd_i [dz_i x (p_f - p_i) + z_i x (v_f - v_i); dz_i]``."""
-        J, Z, P, pf = self._chain(Q)
-        W = Z * np.asarray(QD, dtype=float).T[None]  # (3, n, m): z_k qd_k
+        ``a = sum_i qd_i [dz_i x (p_f - p_i) + z_i x (v_f - v_i); dz_i]``. ``chain``: what
+        :meth:`chain` gave for ``Q``, if the caller has it."""
+        _, Z, P, pf = self.chain(Q) if chain is None else chain
+        qd = np.asarray(QD, dtype=float).T[None]  # (1, n, m)
+        W = Z * qd  # (3, n, m): z_k qd_k
         n = self.nq
         w_prev = np.zeros_like(W)  # the angular velocity of the link carrying joint i's axis
         w_prev[:, 1:] = np.cumsum(W[:, :-1], axis=1)
         Pt = P.transpose(1, 0, 2)  # (3, n, m)
-        X = np.cross(W, Pt, axis=0)  # z_k qd_k x p_k
+        X = _cross(W, Pt)  # z_k qd_k x p_k
         x_prev = np.zeros_like(X)
         x_prev[:, 1:] = np.cumsum(X[:, :-1], axis=1)
-        v = np.cross(w_prev, Pt, axis=0) - x_prev  # each joint origin's velocity
+        v = _cross(w_prev, Pt) - x_prev  # each joint origin's velocity
         w_all = w_prev[:, n - 1] + W[:, n - 1]
-        v_f = np.cross(w_all, pf, axis=0) - (x_prev[:, n - 1] + X[:, n - 1])  # the tool origin's
-        dZ = np.cross(w_prev, Z, axis=0)
-        lin = np.cross(dZ, pf[:, None] - Pt, axis=0) + np.cross(Z, v_f[:, None] - v, axis=0)
-        qd = np.asarray(QD, dtype=float).T[None]
+        v_f = _cross(w_all, pf) - (x_prev[:, n - 1] + X[:, n - 1])  # the tool origin's
+        dZ = _cross(w_prev, Z)
+        lin = _cross(dZ, pf[:, None] - Pt) + _cross(Z, v_f[:, None] - v)
         return np.concatenate([(lin * qd).sum(axis=1), (dZ * qd).sum(axis=1)]).T
 
-    def _chain(self, Q: np.ndarray):
-        """The Jacobians (6, n, m), the joint axes Z (3, n, m) and origins P (n, 3, m) and the
-        tool origin (3, m) of the rows of ``Q``."""
+    def chain(self, Q: np.ndarray):
+        """``(J, Z, P, p_f)``: the Jacobians (6, n, m; configurations last), the joints' world
+        axes Z (3, n, m) and origins P (n, 3, m) and the tool origin (3, m) of the rows of
+        ``Q``."""
         Q = np.asarray(Q, dtype=float)
         m, n = len(Q), self.nq
         # the frame's axes as columns, configurations last (contiguous): R[:, k] is axis k (3, m)
@@ -127,6 +129,11 @@ class BatchKinematics:
         J[1] = Z[2] * d[:, 0] - Z[0] * d[:, 2]
         J[2] = Z[0] * d[:, 1] - Z[1] * d[:, 0]
         return J, Z, P, pf
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross products along the first axis (broadcast; ``np.cross`` costs ~10x on small arrays)."""
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def batch_kinematics(robot) -> BatchKinematics | None:
