@@ -26,7 +26,9 @@ Per cell:
   ``plan()`` of a further object on the same scenario (the median of 20 timed after each
   ``cycle`` run, so under the same load as the runs; also 100 before them), and against one
   ``pinocchio.framesForwardKinematics`` call (the FK unit); and the same with every object on
-  the belt line (one class, its model built once).
+  the belt line (one class, its model built once); and, for comparison, the first plan() of an
+  object of a new class (the scenario on its grasp line: its arrival table built, the work a pick
+  model repeats per class).
 
 Every policy runs with its own pick models (none decides on IK another policy's run cached).
 
@@ -46,6 +48,7 @@ import numpy as np
 import pinocchio as pin
 
 from intercept import Scenario, plan
+from intercept.models.cell import object_conveyor
 from intercept.models.conveyor import ConveyedObject
 from intercept.stream import ModelCache, periodic_arrivals, poisson_arrivals, simulate
 
@@ -79,6 +82,21 @@ def further_plan_time(sc: Scenario, n: int = 100, seed: int = 0) -> float:
     for _ in range(n):
         obj = ConveyedObject(float(sc.obj.s_detect + rng.uniform(-0.2, 0.2)), float(sc.obj.t_detect + rng.uniform(0, 0.3)))
         s2 = sc.replace(obj=obj)
+        t0 = time.process_time()
+        plan(s2)
+        times.append(time.process_time() - t0)
+    return statistics.median(times)
+
+
+def new_class_plan_time(sc: Scenario, spread: float, yaw: float, n: int = 20, seed: int = 0) -> float:
+    """Median CPU time [s] of plan() for an object of a new class (its own offset and yaw, drawn as
+    the stream's): the scenario on the object's grasp line, its arrival table built (a first plan:
+    the work a pick model repeats per class, for comparison)."""
+    rng = np.random.default_rng(seed)
+    times = []
+    for _ in range(n):
+        off, y = float(rng.uniform(-0.5, 0.5) * spread), float(rng.uniform(-0.5, 0.5) * yaw)
+        s2 = sc.replace(conveyor=object_conveyor(sc.conveyor, off, y))
         t0 = time.process_time()
         plan(s2)
         times.append(time.process_time() - t0)
@@ -167,11 +185,15 @@ def bench_cell(robot: str, rule: str, seeds: int, count: int, spread: float | No
     t0 = time.process_time()
     simulate(sc, objs, policy="cycle", cache=ModelCache(sc), progress=False)
     c0 = (time.process_time() - t0) / count
-    out.update(object_cost_s=c, object_model_s=b, object_cost_one_class_s=c0, plan_further_runs_s=t_plan)
+    t_new = new_class_plan_time(sc, spread, yaw)
+    out.update(object_cost_s=c, object_model_s=b, object_cost_one_class_s=c0, plan_further_runs_s=t_plan,
+               plan_new_class_s=t_new)
     log(f"   a simulated object (cycle, median over the runs): {1e3 * c:.3f} ms = {c / unit:.0f} FK units = {c / t_plan:.1f}x "
         f"a further-object plan() ({1e3 * t_plan:.3f} ms, {t_plan / unit:.0f} FK units, the median of 20 after each "
         f"cycle run; {1e3 * t_before:.3f} ms before the runs), of which its pick model {1e3 * b:.3f} ms "
-        f"(every object its own class); all on the belt line (one class): {1e3 * c0:.3f} ms = {c0 / t_plan:.1f}x")
+        f"(every object its own class); all on the belt line (one class): {1e3 * c0:.3f} ms = {c0 / t_plan:.1f}x; "
+        f"for comparison a first plan() of a new class (its arrival table built): {1e3 * t_new:.3f} ms, the simulated "
+        f"object {c / t_new:.1f}x that")
     return out
 
 
