@@ -39,6 +39,7 @@ more picks than ``spt`` and >= 30 % more than ``fifo``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import statistics
 import time
@@ -119,10 +120,12 @@ def saturation(sc: Scenario, spread: float, yaw: float, count: int) -> tuple[flo
 
 
 def bench_cell(robot: str, rule: str, seeds: int, count: int, spread: float | None, yaw: float, horizon: int,
-               factors=FACTORS, log=print, detect: float | None = None) -> dict:
+               factors=FACTORS, log=print, detect: float | None = None, speed: float | None = None) -> dict:
     make, default_spread = ROBOTS[robot]
     catch, hold = RULES[rule]
     sc = make()
+    if speed is not None:
+        sc = sc.replace(conveyor=dataclasses.replace(sc.conveyor, speed=float(speed)))
     if detect is not None:
         sc = sc.replace(obj=ConveyedObject(float(detect), sc.obj.t_detect))
     if catch != "at-rest":
@@ -210,6 +213,8 @@ def main(argv=None):
     ap.add_argument("--horizon", type=int, default=10)
     ap.add_argument("--detect", type=float, default=None, metavar="S",
                     help="detection point [m] (default: the scenario's): further upstream, the policies see more objects")
+    ap.add_argument("--speed", type=float, default=None, metavar="V",
+                    help="belt speed [m/s] (default: the scenario's): slower, the window holds more cycles")
     ap.add_argument("--json", default=None, metavar="OUT.json", help="write the figures as JSON")
     args = ap.parse_args(argv)
     seeds, count = args.seeds, args.count
@@ -221,7 +226,7 @@ def main(argv=None):
         seeds, count, rules, factors = 1, 30, ["at-rest"], (1.5,)
     print(f"bench_stream: {seeds} seeds x {count} objects per rate, horizon {args.horizon}, CPU times")
     results = [bench_cell(r, rule, seeds, count, args.offset_spread, args.yaw_spread, args.horizon, factors,
-                          detect=args.detect)
+                          detect=args.detect, speed=args.speed)
                for r in args.robots.split(",") for rule in rules]
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1, default=float))

@@ -125,3 +125,37 @@ def test_optimal_equals_the_enumeration_on_one_shot_batches(name):
         assert got >= max(runs[p].summary["picked"] for p in ("fifo", "spt", "cycle"))
         gains += got > runs["fifo"].summary["picked"]
     assert gains >= 1  # the batches are not all trivial
+
+
+def test_on_a_slow_belt_with_varied_grasp_yaws_the_exact_sequence_picks_more_than_the_greedy():
+    """Where sequencing pays: on a belt at 0.2 m/s the window (0.8 m) holds several cycles and
+    grasp yaws within +-pi/2 make the cycles differ, so taking the object whose cycle ends first
+    can lose one whose window closes during that cycle. On seeded one-shot batches of 7 objects
+    the search equals the enumeration, never picks fewer than the greedy order and picks more in
+    some; and where it does, the simulated optimal policy picks more than the cycle policy."""
+    import dataclasses
+
+    base = Scenario.preset("front-center")
+    sc = base.replace(conveyor=dataclasses.replace(base.conveyor, speed=0.2))
+    c1 = 1.0 / sc.conveyor.speed
+    cache = ModelCache(sc)
+    rng = np.random.default_rng(7)
+    more = simulated_more = 0
+    for trial in range(16):
+        n = 7
+        objs = [ConveyedObject(float(s), 0.0, float(w), float(y), i) for i, (s, w, y) in enumerate(zip(
+            np.sort(rng.uniform(sc.conveyor.s_min - 0.6, sc.conveyor.s_min, n)),
+            rng.uniform(-0.15, 0.15, n), rng.uniform(-0.5 * math.pi, 0.5 * math.pi, n)))]
+        models = [cache.get("place", o) for o in objs]
+        c2s = [o.t_detect - o.s_detect * c1 for o in objs]
+        fns = [(lambda t, m=m, c2=c2: m.finish(c2, t)) for m, c2 in zip(models, c2s)]
+        res = best_sequence(fns, sc.t_now, [m.latest_start(c2) for m, c2 in zip(models, c2s)])
+        count, t_end = enumerate_orders(fns, sc.t_now)
+        assert (res.count, res.finish) == (count, pytest.approx(t_end, abs=1e-12)), trial
+        greedy = greedy_sequence(fns, sc.t_now)
+        assert res.count >= greedy.count
+        if res.count > greedy.count:
+            more += 1
+            runs = {p: simulate(sc, objs, policy=p, horizon=7, cache=cache) for p in ("cycle", "optimal")}
+            simulated_more += runs["optimal"].summary["picked"] > runs["cycle"].summary["picked"]
+    assert more >= 4 and simulated_more >= 3, (more, simulated_more)  # 7 and 6 of the 16 when written
