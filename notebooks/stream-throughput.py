@@ -132,12 +132,44 @@ plt.show()
 # arrive in a burst while the robot is busy. Above it `fifo` loses the most: the most downstream
 # object is the one that needs the longest catch. `spt` and `cycle` take the objects the robot
 # can finish soonest; `cycle` also moves each catch to where the whole cycle ends first. The exact
-# sequence (`optimal`) seldom beats `cycle` here: with one robot on one belt the objects' time
-# windows follow each other in belt order, and taking the one that finishes first is then close to
-# optimal (the activity-selection argument), unlike the idealised cells of Han et al.
+# sequence (`optimal`) seldom beats `cycle` here: every cycle starts from the place, and taking the
+# object whose cycle ends first loses a pick only where it lets another object's window close
+# during its cycle while the other order would have fitted both; at 0.8 m/s the windows are
+# crossed in about one cycle, too short for that.
 
 # %%
 for (name, rule), (mu, rows) in results.items():
     top = rows[FACTORS.index(1.5)]
     gains = {p: 100 * (top[p]["picked"] / top["fifo"]["picked"] - 1) for p in ("spt", "cycle", "optimal")}
     print(f"{name:22s} {rule:30s} at 1.5 mu: " + ", ".join(f"{p} {g:+.1f} %" for p, g in gains.items()) + " picks over fifo")
+
+# %% [markdown]
+# ## Where sequencing pays: a slow belt
+#
+# On a belt at 0.2 m/s the UR5's window (0.8 m) holds several cycles, and with grasp yaws spread
+# over +-pi/2 the cycles differ between objects: now taking the object whose cycle ends first can
+# cost a pick, and the exact sequence gains (`benchmarks/bench_stream.py --speed 0.2 --yaw-spread
+# 3.14159` is the study at scale; `benchmarks/sequencing_pairs.py` counts the pattern).
+
+# %%
+import dataclasses
+
+base = Scenario.preset("front-center")
+slow = base.replace(conveyor=dataclasses.replace(base.conveyor, speed=0.2))
+cache = ModelCache(slow, size=1000)
+rates = (0.6, 1.2, 1.8)
+slow_rows = []
+for rate in rates:
+    objs = poisson_arrivals(slow, rate=rate, count=150, seed=4, offset_spread=0.3, yaw_spread=np.pi)
+    slow_rows.append({p: simulate(slow, objs, policy=p, horizon=8, cache=cache).summary for p in POLICIES})
+fig, ax = plt.subplots(figsize=(6, 4))
+for p in POLICIES:
+    ax.plot(rates, [r[p]["picked_fraction"] for r in slow_rows], "o-", color=COLOURS[p], label=p)
+ax.set_xlabel("arrival rate [objects/s]")
+ax.set_ylabel("picked fraction")
+ax.set_title("ur5 (front-center) at rest, belt 0.2 m/s, yaws within +-pi/2", fontsize=10)
+ax.grid(alpha=0.3)
+ax.legend(fontsize=8)
+plt.show()
+for rate, r in zip(rates, slow_rows):
+    print(f"{rate:.1f} objects/s: " + ", ".join(f"{p} {r[p]['picked']}" for p in POLICIES) + " picked of 150")
