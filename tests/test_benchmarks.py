@@ -42,3 +42,13 @@ def test_bench_search_runs(capsys):
     assert set(rows) == {"newton", "improved", "bisection"}
     for m, r in rows.items():
         assert all(x["total"] >= x["search"] >= 0 for x in r)
+
+
+def test_sequencing_pairs_runs(capsys):
+    mod = _load("sequencing_pairs")
+    r = mod.main(["--count", "12", "--speed", "0.3"])
+    assert 0 <= r["pattern"] <= r["pairs"] > 0
+    b = mod.main(["--speed", "0.2", "--batches", "2", "--batch-size", "4"])
+    assert b["batches"] == 2 and b["exact_picks"] >= b["greedy_picks"] >= 0
+    out = capsys.readouterr().out
+    assert "ordered pairs show the pattern" in out and "batches of 4 objects" in out
