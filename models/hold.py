@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .kinematics import tool_jacobians
+from .kinematics import tool_acceleration, tool_jacobians
 
 __all__ = ["CATCH_RULES", "HOLD_STEP", "MAX_HOLD", "target_velocity", "target_velocities", "jacobian_inverse", "tool_acceleration", "target_state", "follow_belt", "hold_violation"]
 
@@ -127,16 +127,6 @@ def target_state(robot: Any, conveyor: Any, q: Any) -> tuple[np.ndarray, np.ndar
     qd = _solve(J, belt_twist(conveyor))
     qdd = None if qd is None else _solve(J, -tool_acceleration(robot, q, qd))
     return None if qdd is None else (qd, qdd)
-
-
-def tool_acceleration(robot: Any, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-    """``dJ/dt qd``: the tool's classical acceleration [m/s^2, rad/s^2] (world frame) at ``q``
-    moving at ``qd`` with no joint acceleration; the tracking acceleration cancels it."""
-    model, data = robot.model, robot.data
-    pin.forwardKinematics(model, data, q, qd, np.zeros_like(qd))
-    pin.updateFramePlacements(model, data)
-    a = pin.getFrameClassicalAcceleration(model, data, robot.tool_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-    return np.concatenate([a.linear, a.angular])
 
 
 def _correct(robot: Any, target: pin.SE3, q: np.ndarray) -> np.ndarray | None:

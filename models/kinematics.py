@@ -1,5 +1,6 @@
-"""The tool frame's Jacobian for many configurations in one NumPy batch (a serial chain of
-axis-aligned revolute joints, as the shipped arms and most industrial ones).
+"""The tool frame's Jacobian, and its classical acceleration ``dJ/dt qd``, for many
+configurations in one NumPy batch (a serial chain of axis-aligned revolute joints, as the
+shipped arms and most industrial ones).
 
 Pinocchio computes one configuration per call, from Python a loop of ~1.5 us calls; the
 velocity-matched tables ask for the target velocity ``J(q)^-1 [v; 0]`` of every IK solution at
@@ -11,7 +12,11 @@ per joint ``i`` (world axis ``z_i``, origin ``p_i``, tool origin ``p_f``). Teste
 ``pinocchio.computeFrameJacobian`` to 1e-12 on random configurations of both shipped robots
 (``tests/test_kinematics.py``). A model with another joint type, a branching chain or
 ``nq != nv`` has no batch (:func:`batch_kinematics` returns None: the callers loop over
-Pinocchio), and below :data:`MIN_BATCH` configurations the loop is faster.
+Pinocchio), and below :data:`MIN_BATCH` configurations the loop is faster. The acceleration
+(:meth:`BatchKinematics.accelerations`, the hold limits' tracking accelerations at their nodes)
+follows from the same axes and origins, equal to ``pinocchio.getFrameClassicalAcceleration`` to
+1e-11; one Pinocchio call costs ~15 us from Python, so it is batched from
+:data:`MIN_ACCELERATION_BATCH` configurations on.
 """
 
 from __future__ import annotations
@@ -19,7 +24,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["BatchKinematics", "batch_kinematics", "tool_jacobians", "tool_accelerations", "MIN_BATCH", "MIN_ACCELERATION_BATCH"]
+__all__ = ["BatchKinematics", "batch_kinematics", "tool_jacobians", "tool_acceleration", "tool_accelerations", "MIN_BATCH",
+           "MIN_ACCELERATION_BATCH"]
 
 #: Fewer configurations than this: Pinocchio's loop is as fast (the batch's fixed cost ~0.1 ms).
 MIN_BATCH = 96
@@ -175,11 +181,18 @@ def tool_accelerations(robot, Q: np.ndarray, QD: np.ndarray) -> np.ndarray:
         bk = batch_kinematics(robot)
         if bk is not None:
             return bk.accelerations(Q, QD)
-    model, data, fid, frame = robot.model, robot.data, robot.tool_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
     out = np.empty((m, 6))
     for i in range(m):
-        pin.forwardKinematics(model, data, Q[i], QD[i], np.zeros(model.nv))
-        pin.updateFramePlacements(model, data)
-        a = pin.getFrameClassicalAcceleration(model, data, fid, frame)
-        out[i, :3], out[i, 3:] = a.linear, a.angular
+        out[i] = tool_acceleration(robot, Q[i], QD[i])
     return out
+
+
+def tool_acceleration(robot, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """``dJ/dt qd``: the tool's classical acceleration [m/s^2, rad/s^2] (world frame) at ``q``
+    moving at ``qd`` with no joint acceleration (Pinocchio; the tracking acceleration of a hold
+    cancels it)."""
+    model, data = robot.model, robot.data
+    pin.forwardKinematics(model, data, q, qd, np.zeros_like(qd))
+    pin.updateFramePlacements(model, data)
+    a = pin.getFrameClassicalAcceleration(model, data, robot.tool_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    return np.concatenate([a.linear, a.angular])
