@@ -127,6 +127,18 @@ def test_optimal_equals_the_enumeration_on_one_shot_batches(name):
     assert gains >= 1  # the batches are not all trivial
 
 
+def _greedy_count(finish, start):
+    """Picks of the greedy order (this test's own): always the item that finishes first."""
+    left, t, n = set(range(len(finish))), float(start), 0
+    while left:
+        t_next, i = min((finish[i](t), i) for i in left)
+        if t_next == math.inf:
+            break
+        left.discard(i)
+        t, n = t_next, n + 1
+    return n
+
+
 def test_on_a_slow_belt_with_varied_grasp_yaws_the_exact_sequence_picks_more_than_the_greedy():
     """Where sequencing pays: on a belt at 0.2 m/s the window (0.8 m) holds several cycles and
     grasp yaws within +-pi/2 make the cycles differ, so taking the object whose cycle ends first
@@ -152,9 +164,10 @@ def test_on_a_slow_belt_with_varied_grasp_yaws_the_exact_sequence_picks_more_tha
         res = best_sequence(fns, sc.t_now, [m.latest_start(c2) for m, c2 in zip(models, c2s)])
         count, t_end = enumerate_orders(fns, sc.t_now)
         assert (res.count, res.finish) == (count, pytest.approx(t_end, abs=1e-12)), trial
-        greedy = greedy_sequence(fns, sc.t_now)
-        assert res.count >= greedy.count
-        if res.count > greedy.count:
+        greedy = _greedy_count(fns, sc.t_now)
+        assert greedy == greedy_sequence(fns, sc.t_now).count
+        assert res.count >= greedy
+        if res.count > greedy:
             more += 1
             runs = {p: simulate(sc, objs, policy=p, horizon=7, cache=cache) for p in ("cycle", "optimal")}
             simulated_more += runs["optimal"].summary["picked"] > runs["cycle"].summary["picked"]
