@@ -94,6 +94,19 @@ def _batch(sc: Scenario, rng, n: int):
     return [ConveyedObject(float(x), 0.0, float(w), 0.0, i) for i, (x, w) in enumerate(zip(s, off))]
 
 
+def _search_against_the_enumeration(sc, cache, objs, trial):
+    """The pick models' cycle ends of ``objs`` (a decision's view from the place at t_now) and
+    the search's best sequence over them, asserted equal to the enumeration: ``(fns, result)``."""
+    c1 = 1.0 / sc.conveyor.speed
+    models = [cache.get("place", o) for o in objs]
+    c2s = [o.t_detect - o.s_detect * c1 for o in objs]
+    fns = [(lambda t, m=m, c2=c2: m.finish(c2, t)) for m, c2 in zip(models, c2s)]
+    res = best_sequence(fns, sc.t_now, [m.latest_start(c2) for m, c2 in zip(models, c2s)])
+    count, t_end = enumerate_orders(fns, sc.t_now)
+    assert (res.count, res.finish) == (count, pytest.approx(t_end, abs=1e-12)), trial
+    return fns, res
+
+
 @pytest.mark.parametrize("name", ["front-center", "irb120"])
 def test_optimal_equals_the_enumeration_on_one_shot_batches(name):
     """Seeded one-shot batches of 2 to 7 objects, the robot at the place: the search's count
@@ -112,13 +125,7 @@ def test_optimal_equals_the_enumeration_on_one_shot_batches(name):
     for trial in range(10):
         n = 2 + trial % 6
         objs = _batch(sc, rng, n)
-        c1 = 1.0 / sc.conveyor.speed
-        models = [cache.get("place", o) for o in objs]
-        c2s = [o.t_detect - o.s_detect * c1 for o in objs]
-        fns = [(lambda t, m=m, c2=c2: m.finish(c2, t)) for m, c2 in zip(models, c2s)]
-        res = best_sequence(fns, sc.t_now, [m.latest_start(c2) for m, c2 in zip(models, c2s)])
-        count, t_end = enumerate_orders(fns, sc.t_now)
-        assert (res.count, res.finish) == (count, pytest.approx(t_end, abs=1e-12)), trial
+        count = _search_against_the_enumeration(sc, cache, objs, trial)[1].count
         runs = {p: simulate(sc, objs, policy=p, horizon=7, cache=cache) for p in ("fifo", "spt", "cycle", "optimal")}
         got = runs["optimal"].summary["picked"]
         assert got >= count
@@ -149,7 +156,6 @@ def test_on_a_slow_belt_with_varied_grasp_yaws_the_exact_sequence_picks_more_tha
 
     base = Scenario.preset("front-center")
     sc = base.replace(conveyor=dataclasses.replace(base.conveyor, speed=0.2))
-    c1 = 1.0 / sc.conveyor.speed
     cache = ModelCache(sc)
     rng = np.random.default_rng(7)
     more = simulated_more = 0
@@ -158,12 +164,7 @@ def test_on_a_slow_belt_with_varied_grasp_yaws_the_exact_sequence_picks_more_tha
         objs = [ConveyedObject(float(s), 0.0, float(w), float(y), i) for i, (s, w, y) in enumerate(zip(
             np.sort(rng.uniform(sc.conveyor.s_min - 0.6, sc.conveyor.s_min, n)),
             rng.uniform(-0.15, 0.15, n), rng.uniform(-0.5 * math.pi, 0.5 * math.pi, n)))]
-        models = [cache.get("place", o) for o in objs]
-        c2s = [o.t_detect - o.s_detect * c1 for o in objs]
-        fns = [(lambda t, m=m, c2=c2: m.finish(c2, t)) for m, c2 in zip(models, c2s)]
-        res = best_sequence(fns, sc.t_now, [m.latest_start(c2) for m, c2 in zip(models, c2s)])
-        count, t_end = enumerate_orders(fns, sc.t_now)
-        assert (res.count, res.finish) == (count, pytest.approx(t_end, abs=1e-12)), trial
+        fns, res = _search_against_the_enumeration(sc, cache, objs, trial)
         greedy = _greedy_count(fns, sc.t_now)
         assert greedy == greedy_sequence(fns, sc.t_now).count
         assert res.count >= greedy
