@@ -16,11 +16,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pinocchio as pin
 
 from .arrival_table import TWO_PI
 from .hold import belt_twist, hold_samples
-from .kinematics import tool_jacobians
+from .kinematics import tool_accelerations, tool_jacobians
 
 __all__ = ["tracking_state", "tracking_states", "hold_path", "hold_end_states", "HOLD_SCREEN_STEP"]
 
@@ -31,24 +30,16 @@ HOLD_SCREEN_STEP = 0.02
 def tracking_states(robot, conveyor, Q, twist=None):
     """``(QD, QDD)`` [rad/s, rad/s^2] moving the tool with the belt at each row of ``Q``:
     ``qd = J^+ v``, ``qdd = -J^+ dJ/dt qd`` (as :func:`~intercept.models.hold.target_state`),
-    NaN rows where ``J`` is singular. Batched linear solves; one Jacobian and one FK with
-    velocities per row."""
-    model, data, fid = robot.model, robot.data, robot.tool_frame_id
+    NaN rows where ``J`` is singular. Batched linear solves, Jacobians and accelerations
+    (:mod:`.kinematics`)."""
     Q = np.asarray(Q, dtype=float).reshape(-1, robot.nq)
     rhs = belt_twist(conveyor) if twist is None else twist
-    frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
     J = tool_jacobians(robot, Q)
     QD = _solve_rows(J, np.broadcast_to(rhs, (len(Q), 6)))
-    zero = np.zeros(robot.nq)
-    A = np.empty((len(Q), 6))
-    for k, (q, qd) in enumerate(zip(Q, QD)):
-        if not np.all(np.isfinite(qd)):
-            A[k] = np.nan
-            continue
-        pin.forwardKinematics(model, data, q, qd, zero)
-        pin.updateFramePlacements(model, data)
-        a = pin.getFrameClassicalAcceleration(model, data, fid, frame)
-        A[k, :3], A[k, 3:] = a.linear, a.angular
+    A = np.full((len(Q), 6), np.nan)
+    fine = np.all(np.isfinite(QD), axis=1)
+    if fine.any():
+        A[fine] = tool_accelerations(robot, Q[fine], QD[fine])
     QDD = _solve_rows(J, -A)
     return QD, QDD
 
