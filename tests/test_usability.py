@@ -324,6 +324,17 @@ def test_ctrl_c_before_the_solver_stops_the_run():
     assert time.perf_counter() - t0 < 20  # stopped in the sleep, not after it
 
 
+def _sigint_caught(status: Path) -> bool:
+    """Whether the process of this /proc status file has a handler for SIGINT (bit 1 of SigCgt)."""
+    try:
+        for line in status.read_text().splitlines():
+            if line.startswith("SigCgt:"):
+                return bool(int(line.split()[1], 16) >> 1 & 1)
+    except (OSError, ValueError):
+        pass
+    return False
+
+
 @pytest.mark.skipif(not hasattr(__import__("signal"), "SIGKILL"), reason="POSIX signals")
 def test_ctrl_c_into_an_sqp_osqp_run_started_with_sigint_ignored():
     import signal
@@ -336,7 +347,19 @@ def test_ctrl_c_into_an_sqp_osqp_run_started_with_sigint_ignored():
         "solve", "--scenario", "rear-center", "--method", "casadi", "--formulation", "trajectory", "--solver", "sqp-osqp"]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
-    time.sleep(1.5)
+    # A Ctrl-C while the interpreter starts and imports (before the command's first instruction)
+    # cannot be taken: wait until the command has put its SIGINT handler in place (the caught-signal
+    # mask in /proc; a fixed 1.5 s sleep was not enough under load, the signal came in the imports),
+    # then give it a second to be inside the sqp-osqp solve.
+    status = Path(f"/proc/{p.pid}/status")
+    if status.exists():
+        deadline = time.perf_counter() + 60
+        while p.poll() is None and time.perf_counter() < deadline and not _sigint_caught(status):
+            time.sleep(0.02)
+        assert p.poll() is None and _sigint_caught(status), "the command never took Ctrl-C"
+        time.sleep(1.0)
+    else:  # no /proc: the old fixed wait
+        time.sleep(1.5)
     assert p.poll() is None, "the run ended before the Ctrl-C: nothing tested"
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=60)
