@@ -79,9 +79,16 @@ class PickModel:
         place: the place configuration [rad].
         release: release time [s].
         step: grid spacing [m] (at most; the window's ends are nodes).
+        s_from: the belt point [m] where the class's objects are detected (the most upstream
+            one if they differ; None: anywhere). A cycle for an object starts at or after its
+            detection, so ``t - c2 >= c1 s_from`` and the catches with ``g < c1 s_from`` are
+            never admissible: they are left out before their holds and carries are computed,
+            except those just upstream of a kept one on its curve (:meth:`refine` brackets the
+            admissible boundary with them). The answers are those of the whole grid.
     """
 
-    def __init__(self, scenario, place, release: float = 0.0, step: float = GRID_STEP):
+    def __init__(self, scenario, place, release: float = 0.0, step: float = GRID_STEP,
+                 s_from: float | None = None):
         self.scenario = scenario
         am = scenario.arrival_model
         self.am = am
@@ -98,6 +105,7 @@ class PickModel:
         self.holds = None
         self.c1 = 1.0 / conv.speed
         self.evaluations = 0  # t_r point evaluations (IK of every branch each), grid included
+        self.s_from = None if s_from is None else float(s_from)
         n = max(3, int(math.ceil((conv.s_max - conv.s_min) / step - 1e-9)) + 1)
         s = np.linspace(conv.s_min, conv.s_max, n)
         self.nodes = s
@@ -113,6 +121,8 @@ class PickModel:
             T, Lc, dcode, dur, r = am.candidates(Q[sol], L[sol])
             node = own[sol[r]]
             keep = np.isfinite(dur)
+            if s_from is not None:
+                keep &= _reachable_or_before(self.c1 * s[node] - dur, self.c1 * float(s_from), node, Lc, dcode)
             T, Lc, dcode, dur, node = T[keep], Lc[keep], dcode[keep], dur[keep], node[keep]
             rows = self._with_carry(s, T, Lc, dcode, dur, node)
         self._set_rows(*rows)
@@ -323,6 +333,20 @@ class PickModel:
 def cost_ok(p: PickPoint, c1: float, c2: float, t: float) -> bool:
     """Is the catch ``p`` admissible for a start at ``t`` (``t + D <= t_o``)?"""
     return c1 * p.s + c2 - t - p.approach >= 0.0
+
+
+def _reachable_or_before(g: np.ndarray, g_min: float, node: np.ndarray, labels: np.ndarray,
+                         dcode: np.ndarray) -> np.ndarray:
+    """The rows (bool) that can be admissible (``g >= g_min``, less 1e-9 s for the rounding of
+    the objects' line offsets) and those one node upstream of such a row on the same label and
+    direction (the bracket :meth:`PickModel.refine` starts from)."""
+    can = g >= g_min - 1e-9
+    if can.all() or not len(g):
+        return can
+    lab = labels.astype(np.int64) - int(labels.min())
+    per_node = 3 * (int(lab.max()) + 1)  # (label, direction code 0..2) per node
+    key = node.astype(np.int64) * per_node + 3 * lab + dcode
+    return can | np.isin(key + per_node, key[can])  # its curve's row one node downstream can be
 
 
 def _running_argmin(values: np.ndarray, order: np.ndarray) -> list:

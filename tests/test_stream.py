@@ -293,3 +293,40 @@ def test_a_first_state_away_from_the_place_with_nothing_to_catch_goes_home():
     assert run.records[0]["approach_from"] == "place" and run.records[0]["approach_start"] >= run.home[1]
     tr = run.trajectory(0.01)
     assert "home" in tr.phase and np.max(np.abs(tr.q[-1] - sc.place)) < 1e-12
+
+
+@pytest.mark.parametrize("kind", ["ur5", "irb120", "matched"])
+def test_a_model_built_for_its_detection_point_answers_as_the_whole_grids(kind):
+    """ModelCache builds a class's model leaving out the catches no object detected at or after
+    its detection point can make in time (g < c1 s_detect): every query from a start at or
+    after detection, and every refinement, equals the whole grid's model's."""
+    from intercept.models.pick import PickModel
+
+    sc = cell(kind)
+    cache = ModelCache(sc)
+    rng = np.random.default_rng(4)
+    c1 = 1.0 / sc.conveyor.speed
+    fewer = 0
+    for o in poisson_arrivals(sc, rate=1.0, count=3, seed=1, offset_spread=0.2, yaw_spread=0.6):
+        part = cache.get("place", o)
+        whole = PickModel(part.scenario, sc.place, sc.cell.release_time)
+        assert part.s_from == o.s_detect and whole.s_from is None
+        fewer += len(part) < len(whole)
+        c2 = o.t_detect - o.s_detect * c1
+        assert part.latest_start(c2) == whole.latest_start(c2)
+        for t in o.t_detect + np.concatenate([[0.0], rng.uniform(0.0, 1.2, 40)]):
+            assert part.finish(c2, t) == whole.finish(c2, t)
+            assert part.earliest(c2, t) == whole.earliest(c2, t)
+            for rule in ("cycle", "earliest"):
+                ra, rb = part.best_row(c2, t, rule), whole.best_row(c2, t, rule)
+                assert (ra is None) == (rb is None)
+                if ra is None:
+                    continue
+                pa, pb = part.refine(ra, c2, t, rule), whole.refine(rb, c2, t, rule)
+                assert (pa.s, pa.key, pa.approach, pa.carry) == (pb.s, pb.key, pb.approach, pb.carry)
+                np.testing.assert_array_equal(pa.q, pb.q)
+    assert fewer  # the detection point left some catches out
+    o = poisson_arrivals(sc, rate=1.0, count=1, seed=1, offset_spread=0.2, yaw_spread=0.6)[0]
+    up = ConveyedObject(o.s_detect - 0.3, o.t_detect, offset=o.offset, yaw=o.yaw)
+    assert cache.get("place", up).s_from == up.s_detect  # detected further upstream: rebuilt for it
+    assert cache.get("place", o).s_from == up.s_detect  # and that one serves the first

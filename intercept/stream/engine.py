@@ -68,15 +68,18 @@ class ModelCache:
         return base.replace(conveyor=conv, t_now=0.0, cell=None)
 
     def get(self, start: str, obj: ConveyedObject) -> PickModel:
+        """The pick model of ``obj``'s class from ``start`` ("place" or "initial"), built for
+        objects detected at or downstream of its detection point (a class's model built for a
+        point further downstream is rebuilt for this one)."""
         key = (start, obj.offset, obj.yaw)
         m = self._models.get(key)
-        if m is not None:
+        if m is not None and m.s_from <= obj.s_detect:
             self._models.move_to_end(key)
             return m
         t0 = time.thread_time()
         sc = self.start_scenario(start, obj)
         release = self.scenario.cell.release_time if self.scenario.cell is not None else 0.0
-        m = PickModel(sc, self.scenario.place, release, self.step)
+        m = PickModel(sc, self.scenario.place, release, self.step, s_from=obj.s_detect)
         self.build_s += time.thread_time() - t0
         self.built += 1
         self._models[key] = m
