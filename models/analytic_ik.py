@@ -162,6 +162,8 @@ class AnalyticIK:
         offsets = np.vstack([P[0], np.diff(P, axis=0), tool0.translation - P[-1]])
         self._solver = eaik_bindings.Robot(H.T.copy(), offsets.T.copy(), tool0.rotation.copy(), [], True)
         self.family = str(self._solver.get_kinematic_family())
+        #: start configurations' branch labels, kept by AnalyticBranchIK (bounded)
+        self.start_label_memo: dict = {}
         self.decomposable = bool(self._solver.has_known_decomposition())
         self._lock = threading.Lock()
         self._setup_flags(H, P, tool0)

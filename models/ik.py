@@ -315,7 +315,18 @@ class AnalyticBranchIK:
         return self.ik.solve_flat(P)
 
     def start_labels(self, q0) -> frozenset:
-        return self.ik.start_labels(q0, self.robot.fk(q0).homogeneous)
+        """The branch labels of the start configuration ``q0`` (a function of the robot alone:
+        kept per configuration on the robot's closed form, so the many grasp lines of a cell's
+        object classes label their common start once)."""
+        key = tuple(np.asarray(q0, dtype=float).tolist())
+        memo = self.ik.start_label_memo
+        hit = memo.get(key)
+        if hit is None:
+            hit = self.ik.start_labels(q0, self.robot.fk(q0).homogeneous)
+            if len(memo) >= 64:
+                memo.clear()
+            memo[key] = hit
+        return hit
 
     def singularity_distance(self, s: float, label: int) -> float | None:
         """How far the solution with ``label`` at ``s`` is from merging with another one: the

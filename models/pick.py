@@ -18,7 +18,7 @@ IK call), and the answers are thresholds on them: the cycle end :meth:`PickModel
 ``min{s_k : g_k >= t - c2}``; both are a bisection in prefix minima (~1 us). The grid's answers
 are catches the model computed exactly (the nodes); :meth:`PickModel.refine` then moves the
 chosen one between nodes on its curve with exact evaluations (the admissible boundary by regula
-falsi, the cycle end's minimum by golden section), never to a worse one.
+falsi, the cycle end's minimum by Brent's method), never to a worse one.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from intercept.search.minimize import brent_minimum
 from intercept.search.roots import nonnegative_end
 
 from .analytic_ik import branch_name
@@ -42,7 +43,6 @@ __all__ = ["PickModel", "PickPoint", "GRID_STEP"]
 #: Spacing [m] of the belt grid of a pick model.
 GRID_STEP = 0.01
 _JUMP = 0.5 * math.pi  # [rad]: a target change this large between nodes breaks a curve
-_GOLDEN = 0.5 * (math.sqrt(5.0) - 1.0)
 
 
 @dataclass(frozen=True)
@@ -274,7 +274,7 @@ class PickModel:
         rule does better with exact evaluations: ``"earliest"``, the admissible boundary
         before the node (regula falsi on ``t_o - t - D``, to 1e-12 s); ``"cycle"``, that
         boundary where the cycle ends there sooner, or the cycle end's minimum where the node
-        values bracket one (golden section, to 1e-5 m). Never worse than the node."""
+        values bracket one (Brent's method, to 1e-5 m). Never worse than the node."""
         best = self.point(row)
         key = best.key
         c1 = self.c1
@@ -324,7 +324,7 @@ class PickModel:
                 return math.inf, p
             return e(p), p
 
-        _, p_best = _golden(cost, lo, hi, 1e-5)
+        _, _, p_best, _ = brent_minimum(cost, lo, hi, 1e-5, best.s, e_node)
         if p_best is not None and cost_ok(p_best, c1, c2, t) and e(p_best) < e(best):
             best = p_best
         return best
@@ -346,7 +346,9 @@ def _reachable_or_before(g: np.ndarray, g_min: float, node: np.ndarray, labels: 
     lab = labels.astype(np.int64) - int(labels.min())
     per_node = 3 * (int(lab.max()) + 1)  # (label, direction code 0..2) per node
     key = node.astype(np.int64) * per_node + 3 * lab + dcode
-    return can | np.isin(key + per_node, key[can])  # its curve's row one node downstream can be
+    hit = np.zeros(int(key.max()) + per_node + 1, dtype=bool)  # (a table: np.isin costs ~3x)
+    hit[key[can]] = True
+    return can | hit[key + per_node]  # its curve's row one node downstream can be
 
 
 def _running_argmin(values: np.ndarray, order: np.ndarray) -> list:
@@ -357,29 +359,3 @@ def _running_argmin(values: np.ndarray, order: np.ndarray) -> list:
     new = np.concatenate([[True], run[1:] < run[:-1]])  # where a prefix's minimum changes
     at = np.maximum.accumulate(np.where(new, np.arange(len(values)), 0))
     return order[at].tolist()
-
-
-def _golden(f, a: float, b: float, xtol: float):
-    """Golden-section minimum of ``x -> (value, payload)`` on ``[a, b]``: ``(x, payload)`` of
-    the smallest value seen (None if every value was inf)."""
-    best_v, best = math.inf, (None, None)
-    x1, x2 = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
-    f1, p1 = f(x1)
-    f2, p2 = f(x2)
-    for v, x, p in ((f1, x1, p1), (f2, x2, p2)):
-        if v < best_v:
-            best_v, best = v, (x, p)
-    while b - a > xtol:
-        if f1 <= f2:
-            b, x2, f2 = x2, x1, f1
-            x1 = b - _GOLDEN * (b - a)
-            f1, p1 = f(x1)
-            if f1 < best_v:
-                best_v, best = f1, (x1, p1)
-        else:
-            a, x1, f1 = x1, x2, f2
-            x2 = a + _GOLDEN * (b - a)
-            f2, p2 = f(x2)
-            if f2 < best_v:
-                best_v, best = f2, (x2, p2)
-    return best
