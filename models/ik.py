@@ -307,12 +307,17 @@ class AnalyticBranchIK:
     def solve_list(self, s: float) -> Solutions:
         return self.ik.solve_list(self.pose(s))
 
-    def solve_flat(self, s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Solutions at every belt coordinate of ``s``: ``(Q (m, 6), labels (m,), owner (m,))``."""
+    def poses(self, s) -> np.ndarray:
+        """The grasp poses (n, 4, 4) at the belt coordinates ``s`` (what :meth:`solve_flat`
+        solves; poses of several grasp lines go to :attr:`ik` in one call)."""
         s = np.asarray(s, dtype=float).reshape(-1)
         P = np.broadcast_to(self._M, (s.size, 4, 4)).copy()
         P[:, :3, 3] = self._p0 + s[:, None] * self._d
-        return self.ik.solve_flat(P)
+        return P
+
+    def solve_flat(self, s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Solutions at every belt coordinate of ``s``: ``(Q (m, 6), labels (m,), owner (m,))``."""
+        return self.ik.solve_flat(self.poses(s))
 
     def start_labels(self, q0) -> frozenset:
         """The branch labels of the start configuration ``q0`` (a function of the robot alone:

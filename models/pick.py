@@ -34,8 +34,8 @@ from intercept.search.roots import nonnegative_end
 
 from .analytic_ik import branch_name
 from .arrival_table import DIRECTIONS
-from .cell import carry_duration, carry_durations, moving_carry_duration, moving_carry_durations
-from .hold_curves import HoldCurves
+from .cell import carry_duration, moving_carry_duration
+from .pick_build import build
 from .tracking import hold_end_states
 
 __all__ = ["PickModel", "PickPoint", "GRID_STEP"]
@@ -89,6 +89,26 @@ class PickModel:
 
     def __init__(self, scenario, place, release: float = 0.0, step: float = GRID_STEP,
                  s_from: float | None = None):
+        self._setup(scenario, place, release, step, s_from)
+        build([self])
+
+    @classmethod
+    def many(cls, scenarios: list, place, release: float = 0.0, step: float = GRID_STEP,
+             s_from: list | None = None) -> list:
+        """The models of several object classes of one cell (``scenarios``: one per class,
+        ``s_from`` one per class or None), equal to building each alone, their common work in
+        one call per step (:mod:`.pick_build`)."""
+        s_from = [None] * len(scenarios) if s_from is None else list(s_from)
+        models = []
+        for sc, sf in zip(scenarios, s_from):
+            m = cls.__new__(cls)
+            m._setup(sc, place, release, step, sf)
+            models.append(m)
+        if models:
+            build(models)
+        return models
+
+    def _setup(self, scenario, place, release: float, step: float, s_from: float | None) -> None:
         self.scenario = scenario
         am = scenario.arrival_model
         self.am = am
@@ -107,58 +127,13 @@ class PickModel:
         self.evaluations = 0  # t_r point evaluations (IK of every branch each), grid included
         self.s_from = None if s_from is None else float(s_from)
         n = max(3, int(math.ceil((conv.s_max - conv.s_min) / step - 1e-9)) + 1)
-        s = np.linspace(conv.s_min, conv.s_max, n)
-        self.nodes = s
-        Q, L, own = scenario.ik.solve_flat(s)
-        self.evaluations += n
-        if self.matched and not self.law.jerk_limited:
-            self.holds = HoldCurves(scenario, grid=(s, Q, L, own))
-        rows = self._empty()
-        sol = np.arange(len(Q))
-        if self.matched:  # catches whose hold ends inside the window (the nodes past it serve the holds)
-            sol = sol[s[own] + conv.speed * self.hold <= conv.s_max + 1e-12]
-        if len(sol):
-            T, Lc, dcode, dur, r = am.candidates(Q[sol], L[sol])
-            node = own[sol[r]]
-            keep = np.isfinite(dur)
-            if s_from is not None:
-                keep &= _reachable_or_before(self.c1 * s[node] - dur, self.c1 * float(s_from), node, Lc, dcode)
-            T, Lc, dcode, dur, node = T[keep], Lc[keep], dcode[keep], dur[keep], node[keep]
-            rows = self._with_carry(s, T, Lc, dcode, dur, node)
-        self._set_rows(*rows)
+        self.nodes = np.linspace(conv.s_min, conv.s_max, n)
 
     # ------------------------------------------------------------------ building
     def _empty(self):
         nq = self.robot.nq
         z, zq, zi = np.zeros(0), np.zeros((0, nq)), np.zeros(0, dtype=int)
         return z, zq, zi, zi, z, z, zi, zq, zq
-
-    def _with_carry(self, s, T, Lc, dcode, dur, node):
-        """The candidates with a finite carry: ``(s, T, labels, direction codes, D, C, node,
-        hold-end q, hold-end qd)`` (the hold's end NaN at rest)."""
-        xs = s[node]
-        QH = np.full(T.shape, np.nan)
-        QDH = np.full(T.shape, np.nan)
-        if not self.matched:
-            C = carry_durations(self.law, T, self.place)
-        elif self.holds is not None:
-            hc = self.holds
-            n0 = hc.evaluations
-            rows = np.nonzero(hc.certified_rows(xs, T, Lc))[0]
-            QH, QDH = hc.end_states(xs, T, Lc, rows)
-            self.evaluations += hc.evaluations - n0
-            C = moving_carry_durations(self.law, QH, QDH, self.place, self.robot)
-        else:
-            C = np.full(len(T), math.inf)
-            xs_h = xs + self.conveyor.speed * self.hold
-            ends, spent = hold_end_states(self.scenario, T, Lc, xs, xs_h)
-            self.evaluations += spent
-            for i, st in enumerate(ends):
-                if st is not None:
-                    QH[i], QDH[i] = st
-                    C[i] = carry_duration(self.law, st[0], self.place, st[1], self.robot)
-        ok = np.isfinite(C)
-        return xs[ok], T[ok], Lc[ok], dcode[ok], dur[ok], C[ok], node[ok], QH[ok], QDH[ok]
 
     def _set_rows(self, xs, T, Lc, dcode, D, C, node, QH, QDH) -> None:
         self.s, self.targets, self.labels, self.dcodes = xs, T, Lc, dcode
@@ -333,22 +308,6 @@ class PickModel:
 def cost_ok(p: PickPoint, c1: float, c2: float, t: float) -> bool:
     """Is the catch ``p`` admissible for a start at ``t`` (``t + D <= t_o``)?"""
     return c1 * p.s + c2 - t - p.approach >= 0.0
-
-
-def _reachable_or_before(g: np.ndarray, g_min: float, node: np.ndarray, labels: np.ndarray,
-                         dcode: np.ndarray) -> np.ndarray:
-    """The rows (bool) that can be admissible (``g >= g_min``, less 1e-9 s for the rounding of
-    the objects' line offsets) and those one node upstream of such a row on the same label and
-    direction (the bracket :meth:`PickModel.refine` starts from)."""
-    can = g >= g_min - 1e-9
-    if can.all() or not len(g):
-        return can
-    lab = labels.astype(np.int64) - int(labels.min())
-    per_node = 3 * (int(lab.max()) + 1)  # (label, direction code 0..2) per node
-    key = node.astype(np.int64) * per_node + 3 * lab + dcode
-    hit = np.zeros(int(key.max()) + per_node + 1, dtype=bool)  # (a table: np.isin costs ~3x)
-    hit[key[can]] = True
-    return can | hit[key + per_node]  # its curve's row one node downstream can be
 
 
 def _running_argmin(values: np.ndarray, order: np.ndarray) -> list:

@@ -330,3 +330,29 @@ def test_a_model_built_for_its_detection_point_answers_as_the_whole_grids(kind):
     up = ConveyedObject(o.s_detect - 0.3, o.t_detect, offset=o.offset, yaw=o.yaw)
     assert cache.get("place", up).s_from == up.s_detect  # detected further upstream: rebuilt for it
     assert cache.get("place", o).s_from == up.s_detect  # and that one serves the first
+
+
+@pytest.mark.parametrize("kind", ["ur5", "irb120", "matched", "matched-ruckig"])
+def test_models_built_together_equal_each_built_alone(kind):
+    """PickModel.many (the classes' grid IK, approach times and carries in one call each, as
+    simulate builds the coming detections' models) gives every class the rows it gets alone,
+    bitwise; classes from another start state go in their own group."""
+    from intercept.models.pick import PickModel
+
+    sc = cell("matched") if kind.startswith("matched") else cell(kind)
+    if kind == "matched-ruckig":  # jerk-limited: the screened holds, Ruckig's carries
+        sc = sc.replace(timing="ruckig")
+    cache = ModelCache(sc)
+    objs = poisson_arrivals(sc, rate=1.0, count=4 if kind == "matched-ruckig" else 6, seed=2,
+                            offset_spread=0.2, yaw_spread=0.6)
+    starts = ["place", "initial"] * len(objs)
+    scs = [cache.start_scenario(st, o) for st, o in zip(starts, objs)]
+    s_from = [o.s_detect if i % 3 else None for i, o in enumerate(objs)]
+    together = PickModel.many(scs, sc.place, sc.cell.release_time, s_from=s_from)
+    fields = ("nodes", "s", "targets", "labels", "dcodes", "D", "C", "node", "q_hold", "qd_hold", "g", "f")
+    for m, s2, sf in zip(together, scs, s_from):
+        alone = PickModel(s2, sc.place, sc.cell.release_time, s_from=sf)
+        assert len(alone) > 0 and m.evaluations == alone.evaluations
+        for name in fields:
+            np.testing.assert_array_equal(getattr(m, name), getattr(alone, name), err_msg=name)
+        assert m._f_min == alone._f_min and m._f_arg == alone._f_arg and m._s_arg == alone._s_arg

@@ -18,6 +18,11 @@ Policies (``rule`` = how the catch point of the chosen object is picked):
 * ``optimal``: receding horizon: the sequence of the ``horizon`` most downstream objects that
   picks the most, then ends first (exact, :func:`intercept.search.sequence.best_sequence`),
   re-planned at every decision; its first object, at its cycle-optimal catch.
+
+Each object class's pick model (:class:`~intercept.models.pick.PickModel`) is built when its
+first object is detected, together with those of the next :data:`LOOKAHEAD` detections
+(:meth:`ModelCache.prefetch`: their common work in one call per step, ~25 % less per object): a
+model depends on its class and detection point alone, so this changes the cost, never a decision.
 """
 
 from __future__ import annotations
@@ -44,6 +49,9 @@ __all__ = ["simulate", "POLICIES", "MAX_HORIZON", "ModelCache"]
 POLICIES = ("fifo", "spt", "cycle", "optimal")
 MAX_HORIZON = 16
 _RULE = {"fifo": "earliest", "spt": "earliest", "cycle": "cycle", "optimal": "cycle"}
+#: objects, in detection order, whose pick models are built together when one is first needed
+#: (a model depends on its class alone: building ahead changes no decision, only the cost)
+LOOKAHEAD = 16
 
 
 class ModelCache:
@@ -66,6 +74,35 @@ class ModelCache:
         if start == "place":
             return base.replace(conveyor=conv, q0=base.place, v0=None, t_now=0.0, cell=None)
         return base.replace(conveyor=conv, t_now=0.0, cell=None)
+
+    def _missing(self, start: str, obj: ConveyedObject) -> bool:
+        m = self._models.get((start, obj.offset, obj.yaw))
+        return m is None or m.s_from > obj.s_detect
+
+    def prefetch(self, start: str, objects) -> None:
+        """Build the models of the classes of ``objects`` not kept yet, together
+        (:meth:`PickModel.many`: their common work in one call per step); each for the most
+        upstream detection among them."""
+        want: dict = {}
+        for o in objects:
+            if self._missing(start, o):
+                k = (start, o.offset, o.yaw)
+                if k not in want or o.s_detect < want[k].s_detect:
+                    want[k] = o
+        if not want:
+            return
+        t0 = time.thread_time()
+        objs = list(want.values())
+        release = self.scenario.cell.release_time if self.scenario.cell is not None else 0.0
+        models = PickModel.many([self.start_scenario(start, o) for o in objs], self.scenario.place, release,
+                                self.step, [o.s_detect for o in objs])
+        self.build_s += time.thread_time() - t0
+        self.built += len(models)
+        for k, m in zip(want, models):
+            self._models[k] = m
+            self._models.move_to_end(k)
+        while len(self._models) > self.size:
+            self._models.popitem(last=False)
 
     def get(self, start: str, obj: ConveyedObject) -> PickModel:
         """The pick model of ``obj``'s class from ``start`` ("place" or "initial"), built for
@@ -168,6 +205,8 @@ def simulate(scenario: Scenario, objects, policy: str = "cycle", horizon: int = 
             while p < len(order) and objs[order[p]].t_detect <= t:
                 k = order[p]
                 o = objs[k]
+                if cache._missing("place", o):  # its class and the next detections' built together
+                    cache.prefetch("place", [objs[j] for j in order[p:p + LOOKAHEAD]])
                 live.append(_Live(k, o, o.t_detect - o.s_detect * c1, cache.get("place", o)))
                 p += 1
             gc_on = gc.isenabled()  # no collection inside a decision (a controller's real-time rule)
