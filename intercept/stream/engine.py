@@ -77,7 +77,7 @@ class ModelCache:
 
     def _missing(self, start: str, obj: ConveyedObject) -> bool:
         m = self._models.get((start, obj.offset, obj.yaw))
-        return m is None or m.s_from > obj.s_detect
+        return m is None or (m.s_from is not None and m.s_from > obj.s_detect)
 
     def prefetch(self, start: str, objects) -> None:
         """Build the models of the classes of ``objects`` not kept yet, together
@@ -110,7 +110,7 @@ class ModelCache:
         point further downstream is rebuilt for this one)."""
         key = (start, obj.offset, obj.yaw)
         m = self._models.get(key)
-        if m is not None and m.s_from <= obj.s_detect:
+        if m is not None and (m.s_from is None or m.s_from <= obj.s_detect):
             self._models.move_to_end(key)
             return m
         t0 = time.thread_time()
