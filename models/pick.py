@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from intercept.exceptions import InvalidInput
 from intercept.search.minimize import brent_minimum
 from intercept.search.roots import nonnegative_end
 
@@ -98,7 +99,10 @@ class PickModel:
         """The models of several object classes of one cell (``scenarios``: one per class,
         ``s_from`` one per class or None), equal to building each alone, their common work in
         one call per step (:mod:`.pick_build`)."""
+        scenarios = list(scenarios)
         s_from = [None] * len(scenarios) if s_from is None else list(s_from)
+        if len(s_from) != len(scenarios):
+            raise InvalidInput(f"s_from has {len(s_from)} entries for {len(scenarios)} scenarios; give one per class")
         models = []
         for sc, sf in zip(scenarios, s_from):
             m = cls.__new__(cls)

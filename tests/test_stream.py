@@ -356,3 +356,8 @@ def test_models_built_together_equal_each_built_alone(kind):
         for name in fields:
             np.testing.assert_array_equal(getattr(m, name), getattr(alone, name), err_msg=name)
         assert m._f_min == alone._f_min and m._f_arg == alone._f_arg and m._s_arg == alone._s_arg
+    if kind == "ur5":
+        from intercept.exceptions import InvalidInput
+
+        with pytest.raises(InvalidInput, match="s_from has 2 entries for 1 scenarios"):
+            PickModel.many(scs[:1], sc.place, s_from=[0.0, 0.0])
