@@ -32,7 +32,6 @@ import numpy as np
 import pinocchio as pin
 
 from intercept import InterceptError, Scenario, plan, preset_names
-from intercept.models import ConveyedObject
 from intercept.search.peers import peer_evaluations
 
 METHODS = ("newton", "improved", "bisection")
@@ -147,7 +146,7 @@ def main(argv=None):
     for i, base in enumerate(rows["improved"]):
         if base["kind"] != "crossing" or not base["found"] or base["bracket_xy"] is None:
             continue
-        sc, am = base["scenario"], base["am"]
+        sc = base["scenario"]
         key = tuple(base["curve_key"])
         a, b = base["bracket_xy"]
         c1, c2 = sc.object_line

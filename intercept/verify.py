@@ -56,7 +56,6 @@ def disagreement(reference: Solution, other: Solution, tol: float = AGREE_TOL, n
 import hashlib  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
-import os  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from dataclasses import dataclass, field  # noqa: E402

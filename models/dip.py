@@ -30,8 +30,6 @@ velocity-matched rule (t_r there is a motion to a moving state) or other timing 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .arrival_table import TWO_PI

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from intercept import Scenario, plan, preset_names
+from intercept import Scenario, plan
 from intercept.search import SearchStatus, bisection, improved_bisection, newton
 from intercept.search.tabulated import golden_until_nonnegative
 
