@@ -85,7 +85,9 @@ class PickModel:
             detection, so ``t - c2 >= c1 s_from`` and the catches with ``g < c1 s_from`` are
             never admissible: they are left out before their holds and carries are computed,
             except those just upstream of a kept one on its curve (:meth:`refine` brackets the
-            admissible boundary with them). The answers are those of the whole grid.
+            admissible boundary with them). The answers are those of the whole grid for
+            queries from starts ``t >= c2 + c1 s_from`` (at or after the detection); earlier
+            starts need a model without ``s_from``.
     """
 
     def __init__(self, scenario, place, release: float = 0.0, step: float = GRID_STEP,

@@ -45,12 +45,15 @@ def cross_check(scenario, obj=None, t_start: float | None = None, N: int = 30) -
     from intercept.models.conveyor import ConveyedObject
     from intercept.optim.cycle import solve_cycle
 
+    from intercept.models.pick import PickModel
+
     from .engine import ModelCache
 
     obj = scenario.obj if obj is None else obj
     t0 = float(scenario.t_now if t_start is None else t_start)
-    cache = ModelCache(scenario)
-    m = cache.get("place", obj)
+    # the whole grid (no detection point): t_start may come before the object's detection
+    release = scenario.cell.release_time if scenario.cell is not None else 0.0
+    m = PickModel(ModelCache(scenario).start_scenario("place", obj), scenario.place, release)
     sc = m.scenario.replace(obj=ConveyedObject(obj.s_detect, obj.t_detect))
     c2 = obj.t_detect - obj.s_detect / sc.conveyor.speed
     row = m.best_row(c2, t0, "cycle")
