@@ -36,7 +36,7 @@ from intercept.search.roots import nonnegative_end
 from .analytic_ik import branch_name
 from .arrival_table import DIRECTIONS
 from .cell import carry_duration, moving_carry_duration
-from .pick_build import build
+from .pick_build import DETECT_TOL, build
 from .tracking import hold_end_states
 
 __all__ = ["PickModel", "PickPoint", "GRID_STEP"]
@@ -132,6 +132,9 @@ class PickModel:
         self.c1 = 1.0 / conv.speed
         self.evaluations = 0  # t_r point evaluations (IK of every branch each), grid included
         self.s_from = None if s_from is None else float(s_from)
+        # the largest c2 - t a query may have: a start at or after the detection at s_from (the
+        # rows kept to DETECT_TOL below it)
+        self._late = math.inf if s_from is None else -self.c1 * self.s_from + DETECT_TOL
         n = max(3, int(math.ceil((conv.s_max - conv.s_min) / step - 1e-9)) + 1)
         self.nodes = np.linspace(conv.s_min, conv.s_max, n)
 
@@ -176,20 +179,34 @@ class PickModel:
     def _count(self, tau: float) -> int:
         return bisect.bisect_right(self._neg_g, -tau)
 
+    def _before_detection(self, c2: float, t: float):
+        return InvalidInput(f"a start at t = {t!r} s comes before the detection this pick model was built for "
+                            f"(at s = {self.s_from!r} m, t = {c2 + self.c1 * self.s_from!r} s): build it without "
+                            "s_from for earlier starts")
+
     def finish(self, c2: float, t: float) -> float:
         """The earliest cycle end [s] (release done) of an object with ``t_o(s) = c1 s + c2``
-        for a cycle starting at ``t`` [s]; ``inf`` if no admissible catch remains."""
+        for a cycle starting at ``t`` [s]; ``inf`` if no admissible catch remains.
+
+        Raises:
+            InvalidInput: ``t`` before the detection at ``s_from`` (this query and the next two)."""
+        if c2 - t > self._late:
+            raise self._before_detection(c2, t)
         k = bisect.bisect_right(self._neg_g, c2 - t)
         return c2 + self._f_min[k - 1] if k else math.inf
 
     def earliest(self, c2: float, t: float) -> float:
         """The earliest catch time [s] of such an object from a start at ``t`` [s] (``inf``)."""
+        if c2 - t > self._late:
+            raise self._before_detection(c2, t)
         k = bisect.bisect_right(self._neg_g, c2 - t)
         return c2 + self.c1 * self._s_min[k - 1] if k else math.inf
 
     def best_row(self, c2: float, t: float, rule: str) -> int | None:
         """The candidate the rule picks: ``"cycle"`` (earliest cycle end) or ``"earliest"``
         (earliest catch); None if none is admissible."""
+        if c2 - t > self._late:
+            raise self._before_detection(c2, t)
         k = bisect.bisect_right(self._neg_g, c2 - t)
         if not k:
             return None

@@ -21,15 +21,20 @@ from .cell import carry_duration, carry_durations, moving_carry_durations
 from .hold_curves import HoldCurves
 from .tracking import hold_end_states
 
-__all__ = ["build", "reachable_or_before"]
+__all__ = ["build", "reachable_or_before", "DETECT_TOL"]
+
+#: [s] how far before the detection a pick model's queries may start (rounding: ``c2 = t_d -
+#: c1 s_d`` and ``t - c2`` lose a few ulps of times up to 1e9 s)
+DETECT_TOL = 1e-6
 
 
 def reachable_or_before(g: np.ndarray, g_min: float, node: np.ndarray, labels: np.ndarray,
                         dcode: np.ndarray) -> np.ndarray:
-    """The rows (bool) that can be admissible (``g >= g_min``, less 1e-9 s for the rounding of
-    the objects' line offsets) and those one node upstream of such a row on the same label and
-    direction (the bracket :meth:`~intercept.models.pick.PickModel.refine` starts from)."""
-    can = g >= g_min - 1e-9
+    """The rows (bool) that can be admissible (``g >= g_min``, less :data:`DETECT_TOL` for the
+    rounding of the objects' line offsets and start times) and those one node upstream of such a
+    row on the same label and direction (the bracket
+    :meth:`~intercept.models.pick.PickModel.refine` starts from)."""
+    can = g >= g_min - DETECT_TOL
     if can.all() or not len(g):
         return can
     lab = labels.astype(np.int64) - int(labels.min())

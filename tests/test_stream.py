@@ -361,3 +361,16 @@ def test_models_built_together_equal_each_built_alone(kind):
 
         with pytest.raises(InvalidInput, match="s_from has 2 entries for 1 scenarios"):
             PickModel.many(scs[:1], sc.place, s_from=[0.0, 0.0])
+
+
+def test_a_model_built_for_a_detection_point_refuses_starts_before_it():
+    from intercept.exceptions import InvalidInput
+
+    sc = cell("ur5")
+    o = poisson_arrivals(sc, rate=1.0, count=1, seed=1, offset_spread=0.2)[0]
+    m = ModelCache(sc).get("place", o)
+    c2 = o.t_detect - o.s_detect / sc.conveyor.speed
+    assert math.isfinite(m.finish(c2, o.t_detect))
+    for query in (m.finish, m.earliest, lambda c, t: m.best_row(c, t, "cycle")):
+        with pytest.raises(InvalidInput, match=r"a start at t = .* comes before the detection"):
+            query(c2, o.t_detect - 0.01)
