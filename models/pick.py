@@ -132,6 +132,7 @@ class PickModel:
         self.c1 = 1.0 / conv.speed
         self.evaluations = 0  # t_r point evaluations (IK of every branch each), grid included
         self.s_from = None if s_from is None else float(s_from)
+        self.dropped: set = set()  # (node, label, direction) of the candidates drop() removed
         # the largest c2 - t a query may have: a start at or after the detection at s_from (the
         # rows kept to DETECT_TOL below it)
         self._late = math.inf if s_from is None else -self.c1 * self.s_from + DETECT_TOL
@@ -161,11 +162,26 @@ class PickModel:
         self._index = None  # (node, label, direction) -> row, built when a refinement first needs it
 
     def drop(self, row: int) -> None:
-        """Remove candidate ``row`` (a catch the execution check refused)."""
+        """Remove candidate ``row`` (a catch the execution check refused); its (node, label,
+        direction) is kept in :attr:`dropped`."""
+        self.dropped.add((int(self.node[row]), int(self.labels[row]), int(self.dcodes[row])))
         keep = np.ones(len(self.s), dtype=bool)
         keep[row] = False
         self._set_rows(self.s[keep], self.targets[keep], self.labels[keep], self.dcodes[keep], self.D[keep],
                        self.C[keep], self.node[keep], self.q_hold[keep], self.qd_hold[keep])
+
+    def drop_keys(self, keys) -> None:
+        """:meth:`drop` the candidates of ``keys`` ((node, label, direction) triples, e.g. another
+        model's :attr:`dropped` for the same class and grid) that this model has."""
+        keys = set(keys) - self.dropped
+        if not keys:
+            return
+        self.dropped |= keys
+        keep = np.array([k not in keys for k in zip(self.node.tolist(), self.labels.tolist(), self.dcodes.tolist())],
+                        dtype=bool).reshape(-1)
+        if not keep.all():
+            self._set_rows(self.s[keep], self.targets[keep], self.labels[keep], self.dcodes[keep], self.D[keep],
+                           self.C[keep], self.node[keep], self.q_hold[keep], self.qd_hold[keep])
 
     # ------------------------------------------------------------------ queries
     def __len__(self) -> int:

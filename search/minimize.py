@@ -11,6 +11,7 @@ from typing import Any, Callable, Tuple
 __all__ = ["brent_minimum"]
 
 _CGOLD = 0.5 * (3.0 - math.sqrt(5.0))  # 0.381966...
+_SQRT_EPS = math.sqrt(2.2e-16)  # as scipy's fminbound
 
 
 def brent_minimum(f: Callable[[float], Tuple[float, Any]], a: float, b: float, xtol: float,
@@ -35,6 +36,8 @@ def brent_minimum(f: Callable[[float], Tuple[float, Any]], a: float, b: float, x
     spent = 0
     if x is None or not a < x < b:
         x = a + _CGOLD * (b - a)
+        fx = None
+    if fx is None:
         fx, payload = f(x)
         spent += 1
     best = (x, fx, payload) if fx < math.inf else (None, math.inf, None)
@@ -43,7 +46,7 @@ def brent_minimum(f: Callable[[float], Tuple[float, Any]], a: float, b: float, x
     d = e = 0.0
     while spent < max_iter:
         xm = 0.5 * (a + b)
-        tol1 = 1.5e-8 * abs(x) + xtol / 3.0
+        tol1 = _SQRT_EPS * abs(x) + xtol / 3.0
         tol2 = 2.0 * tol1
         if abs(x - xm) <= tol2 - 0.5 * (b - a):
             break

@@ -71,3 +71,6 @@ def test_brent_minimum_from_a_known_point_and_with_holes():
     assert (x, fx, payload) == (0.5, 0.5, None)  # the given point stays the best: nothing better seen
     x, fx, payload, n = brent_minimum(lambda u: (math.inf, None), 0.0, 1.0, 1e-3)
     assert x is None and fx == math.inf and n <= 100
+    calls.clear()
+    x, fx, payload, n = brent_minimum(f, 0.0, 1.0, 1e-6, x=0.4)  # a start point without its value: evaluated first
+    assert calls[0] == 0.4 and abs(x - 0.3) < 2e-6 and n == len(calls)

@@ -374,3 +374,28 @@ def test_a_model_built_for_a_detection_point_refuses_starts_before_it():
     for query in (m.finish, m.earliest, lambda c, t: m.best_row(c, t, "cycle")):
         with pytest.raises(InvalidInput, match=r"a start at t = .* comes before the detection"):
             query(c2, o.t_detect - 0.01)
+
+
+def test_a_class_rebuilt_for_an_upstream_detection_refuses_what_was_refused():
+    """One model per class: rebuilt for an object detected further upstream, it drops the
+    catches the execution check refused for the model it replaces; a small cache builds each
+    class about once (the look-ahead no larger than the cache), with the same records."""
+    sc = cell("ur5")
+    c1, s0 = 1.0 / sc.conveyor.speed, sc.conveyor.s_min
+    cache = ModelCache(sc)
+    a = ConveyedObject(s0 + 0.2, 0.0, offset=0.05, yaw=0.1)
+    m1 = cache.get("place", a)
+    row = m1.best_row(a.t_detect - a.s_detect * c1, 0.0, "cycle")
+    key = (int(m1.node[row]), int(m1.labels[row]), int(m1.dcodes[row]))
+    m1.drop(row)
+    assert key in m1.dropped and key not in set(zip(m1.node.tolist(), m1.labels.tolist(), m1.dcodes.tolist()))
+    m2 = cache.get("place", ConveyedObject(s0, 1.0, offset=0.05, yaw=0.1))
+    assert m2 is not m1 and m2.s_from == s0 and key in m2.dropped
+    assert key not in set(zip(m2.node.tolist(), m2.labels.tolist(), m2.dcodes.tolist()))
+    assert cache.get("place", a) is m2  # the class's one model serves the first object too
+
+    objs = poisson_arrivals(sc, rate=1.0, count=40, seed=3, offset_spread=0.2, yaw_spread=0.6)
+    ref = simulate(sc, objs, policy="cycle", cache=ModelCache(sc))
+    small = ModelCache(sc, size=8)
+    assert simulate(sc, objs, policy="cycle", cache=small).records == ref.records
+    assert small.built <= 45  # 40 classes (was ~300: a look-ahead of 16 evicted from 8)

@@ -20,9 +20,12 @@ Policies (``rule`` = how the catch point of the chosen object is picked):
   re-planned at every decision; its first object, at its cycle-optimal catch.
 
 Each object class's pick model (:class:`~intercept.models.pick.PickModel`) is built when its
-first object is detected, together with those of the next :data:`LOOKAHEAD` detections
-(:meth:`ModelCache.prefetch`: their common work in one call per step, ~25 % less per object): a
-model depends on its class and detection point alone, so this changes the cost, never a decision.
+first object is detected, together with those of the next :data:`LOOKAHEAD` detections of the
+object list (:meth:`ModelCache.prefetch`: their common work in one call per step, ~25 % less per
+object): a model depends on its class and detection point alone, so this changes the cost, never
+a decision (a controller on a real belt, seeing only what is detected, builds one at a time). A
+class has one model at a time, shared by its live objects; rebuilt for an object detected
+further upstream, it refuses again the catches the execution check refused before.
 """
 
 from __future__ import annotations
@@ -89,18 +92,27 @@ class ModelCache:
                 k = (start, o.offset, o.yaw)
                 if k not in want or o.s_detect < want[k].s_detect:
                     want[k] = o
-        if not want:
+        keys = list(want)[:self.size]  # no more than the cache keeps
+        if not keys:
             return
         t0 = time.thread_time()
-        objs = list(want.values())
+        objs = [want[k] for k in keys]
         release = self.scenario.cell.release_time if self.scenario.cell is not None else 0.0
         models = PickModel.many([self.start_scenario(start, o) for o in objs], self.scenario.place, release,
                                 self.step, [o.s_detect for o in objs])
         self.build_s += time.thread_time() - t0
         self.built += len(models)
-        for k, m in zip(want, models):
-            self._models[k] = m
-            self._models.move_to_end(k)
+        for k, m in reversed(list(zip(keys, models))):  # the first (the object now detected) the most recent
+            self._keep(k, m)
+
+    def _keep(self, key, m: PickModel) -> None:
+        """Keep ``m`` for its class ``key``, with the catches refused for the class's model it
+        replaces (a rebuild for a detection further upstream) refused again."""
+        old = self._models.get(key)
+        if old is not None and old.dropped:
+            m.drop_keys(old.dropped)
+        self._models[key] = m
+        self._models.move_to_end(key)
         while len(self._models) > self.size:
             self._models.popitem(last=False)
 
@@ -119,9 +131,7 @@ class ModelCache:
         m = PickModel(sc, self.scenario.place, release, self.step, s_from=obj.s_detect)
         self.build_s += time.thread_time() - t0
         self.built += 1
-        self._models[key] = m
-        while len(self._models) > self.size:
-            self._models.popitem(last=False)
+        self._keep(key, m)
         return m
 
 
@@ -206,9 +216,11 @@ def simulate(scenario: Scenario, objects, policy: str = "cycle", horizon: int = 
                 k = order[p]
                 o = objs[k]
                 if cache._missing("place", o):  # its class and the next detections' built together
-                    cache.prefetch("place", [objs[j] for j in order[p:p + LOOKAHEAD]])
-                live.append(_Live(k, o, o.t_detect - o.s_detect * c1, cache.get("place", o)))
+                    cache.prefetch("place", [objs[j] for j in order[p:p + min(LOOKAHEAD, cache.size)]])
+                live.append(_Live(k, o, o.t_detect - o.s_detect * c1, None))
                 p += 1
+            for it in live:  # the class's current model (one per class: the catches refused are refused for all)
+                it.place = cache.get("place", it.obj)
             gc_on = gc.isenabled()  # no collection inside a decision (a controller's real-time rule)
             gc.disable()
             try:
