@@ -172,6 +172,14 @@ def test_d6_ctrl_c_inside_an_osqp_solve_raises_and_prints_nothing_on_stdout():
     assert time.perf_counter() - t0 < 9  # stopped, not run to the end (~11 s)
 
 
+def _has_loaded(maps: Path, name: str) -> bool:
+    """Whether the process of this /proc maps file has a shared library with ``name`` mapped."""
+    try:
+        return name in maps.read_text()
+    except OSError:
+        return False
+
+
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 def test_d6_ctrl_c_in_the_cli_exits_130_without_an_answer():
     exe = Path(sys.executable).with_name("intercept")
@@ -179,7 +187,18 @@ def test_d6_ctrl_c_in_the_cli_exits_130_without_an_answer():
            "solve", "--scenario", "rear-center", "--method", "casadi", "--formulation", "trajectory",
            "--solver", "sqp-osqp", "-N", "200", "--json"]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(3.0)
+    # not during the interpreter's imports (a Ctrl-C there is Python's own KeyboardInterrupt,
+    # before the command runs): wait until the command has loaded CasADi (imported when the
+    # solve starts), then give it a second to be inside the solve
+    maps = Path(f"/proc/{p.pid}/maps")
+    if maps.exists():
+        deadline = time.perf_counter() + 60
+        while p.poll() is None and time.perf_counter() < deadline and not _has_loaded(maps, "casadi"):
+            time.sleep(0.05)
+        time.sleep(1.0)
+    else:
+        time.sleep(3.0)
+    assert p.poll() is None, "the run ended before the Ctrl-C: nothing tested"
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=60)
     assert p.returncode == 130, err[-2000:]
