@@ -11,7 +11,7 @@ import numpy as np
 
 from .arrival_table import TWO_PI
 
-__all__ = ["HoldCurves", "HOLD_GRID_STEP"]
+__all__ = ["HoldCurves", "HOLD_GRID_STEP", "prepare_curves"]
 
 #: Largest spacing [m] of the nodes on which :class:`HoldCurves` locates a class's hold limits
 #: (the arrival table's at rest; the limits themselves are located to 1e-9 m between them).
@@ -104,16 +104,18 @@ class HoldCurves:
         on any node)."""
         label = int(label)
         if label not in self._curves:
-            Q, L, own = self._nodes_ik
-            sel = np.nonzero(L == label)[0]
-            cl = None
-            if len(sel):
-                nodes, first = np.unique(own[sel], return_index=True)
-                raw = np.full((len(self.s), self.robot.nq), np.nan)
-                raw[nodes] = Q[sel[first]]
-                cl = self._make(self.robot, self.conveyor, self.backend, label, self.s, raw)
-            self._curves[label] = cl
+            self._curves[label] = self._new_curve(label, False)
         return self._curves[label]
+
+    def _new_curve(self, label: int, defer_slacks: bool):
+        Q, L, own = self._nodes_ik
+        sel = np.nonzero(L == label)[0]
+        if not len(sel):
+            return None
+        nodes, first = np.unique(own[sel], return_index=True)
+        raw = np.full((len(self.s), self.robot.nq), np.nan)
+        raw[nodes] = Q[sel[first]]
+        return self._make(self.robot, self.conveyor, self.backend, label, self.s, raw, defer_slacks=defer_slacks)
 
     def _near(self, xs) -> np.ndarray:
         return np.clip(np.rint((np.asarray(xs, dtype=float) - self.s[0]) / self._h), 0, len(self.s) - 1).astype(int)
@@ -217,6 +219,22 @@ class HoldCurves:
         if qd is None or not np.all(np.isfinite(q_end)):
             return None
         return q_end, qd
+
+
+def prepare_curves(pairs) -> None:
+    """Build the curves ``(hold_curves, label)`` of several classes not built yet, their node
+    slacks in one batch (:func:`~intercept.models.hold_limits.fill_slacks`): the curves each
+    class's :meth:`HoldCurves.certified_rows` will ask for, as it would build them."""
+    from .hold_limits import fill_slacks
+
+    made = []
+    for hc, label in pairs:
+        label = int(label)
+        if label not in hc._curves:
+            cl = hc._curves[label] = hc._new_curve(label, True)
+            if cl is not None:
+                made.append(cl)
+    fill_slacks(made)
 
 
 def _velocities(robot, conveyor, Q):

@@ -35,7 +35,7 @@ from intercept.search.roots import sign_boundary
 from .hold import SINGULAR_COND, belt_twist, target_state
 from .kinematics import MIN_ACCELERATION_BATCH, batch_kinematics, tool_accelerations, tool_jacobians
 
-__all__ = ["CurveLimits", "curve_limits", "merge"]
+__all__ = ["CurveLimits", "curve_limits", "fill_slacks", "merge"]
 
 TWO_PI = 2.0 * math.pi
 XTOL = 1e-9  # [m]: stretch ends are located to this
@@ -66,7 +66,8 @@ class CurveLimits:
     raw solutions ``raw`` (n, nq) (NaN rows where the branch has none), for ``robot`` and
     ``conveyor``."""
 
-    def __init__(self, robot: Any, conveyor: Any, backend: Any, label: int, s: np.ndarray, raw: np.ndarray):
+    def __init__(self, robot: Any, conveyor: Any, backend: Any, label: int, s: np.ndarray, raw: np.ndarray,
+                 defer_slacks: bool = False):
         self.robot, self.conveyor, self.backend, self.label = robot, conveyor, backend, label
         self.s = np.asarray(s, dtype=float)
         self._rev = np.asarray(robot.revolute, dtype=bool)
@@ -106,15 +107,17 @@ class CurveLimits:
         self._switches: dict = {}
         self.slack = np.full(n, -np.inf)
         idx = np.nonzero(self.ok)[0]
-        if idx.size:
+        self._slack_rows = idx
+        if idx.size and not defer_slacks:  # deferred: fill_slacks() of many curves at once
             self.slack[idx] = self._va_slacks(q[idx])
         self._va_bad: list | None = None
         self._pos_bad: dict = {}
         self._allowed: dict = {}
 
     # ------------------------------------------------------------------ point evaluations
-    def _va_slacks(self, Q: np.ndarray) -> np.ndarray:
-        """:meth:`_va_slack` of every row of ``Q`` (the inverses and products in one batch)."""
+    def _va_slacks(self, Q: np.ndarray, exact_only: bool = False) -> np.ndarray | None:
+        """:meth:`_va_slack` of every row of ``Q`` (the inverses and products in one batch;
+        ``exact_only``: None instead of the row-by-row fallback where one is exactly singular)."""
         robot = self.robot
         m, nq = Q.shape
         if nq != 6:
@@ -125,7 +128,7 @@ class CurveLimits:
         try:
             inv = np.linalg.inv(J)
         except np.linalg.LinAlgError:  # one exactly singular: row by row
-            return np.array([self._va_slack(q) for q in Q])
+            return None if exact_only else np.array([self._va_slack(q) for q in Q])
         cond = np.abs(J).sum(axis=1).max(axis=1) * np.abs(inv).sum(axis=1).max(axis=1)
         qd = inv @ belt_twist(self.conveyor)
         acc = bk.accelerations(Q, qd, chain) if chain is not None else tool_accelerations(robot, Q, qd)
@@ -358,6 +361,34 @@ class CurveLimits:
             if len(self._allowed) > 256:  # bounded: a study may sweep the hold
                 self._allowed.pop(next(iter(self._allowed)))
         return hit
+
+
+def fill_slacks(curves: list) -> None:
+    """The node slacks of curves built with ``defer_slacks``: in one batch for the curves of a
+    robot with batched kinematics and at least :data:`MIN_ACCELERATION_BATCH` nodes each on the
+    same belt velocity (the Jacobians, inverses and accelerations work row by row, so each
+    curve's values are those it gets alone), else curve by curve."""
+    groups: dict = {}
+    for c in curves:
+        m = len(c._slack_rows)
+        if not m:
+            continue
+        if m >= MIN_ACCELERATION_BATCH and c.robot.nq == 6 and batch_kinematics(c.robot) is not None:
+            key = (id(c.robot), belt_twist(c.conveyor).tobytes())
+            groups.setdefault(key, []).append(c)
+        else:
+            c.slack[c._slack_rows] = c._va_slacks(c.q[c._slack_rows])
+    for group in groups.values():
+        if len(group) == 1:
+            c = group[0]
+            c.slack[c._slack_rows] = c._va_slacks(c.q[c._slack_rows])
+            continue
+        out = group[0]._va_slacks(np.concatenate([c.q[c._slack_rows] for c in group]), exact_only=True)
+        start = 0
+        for c in group:
+            m = len(c._slack_rows)
+            c.slack[c._slack_rows] = c._va_slacks(c.q[c._slack_rows]) if out is None else out[start:start + m]
+            start += m
 
 
 def curve_limits(robot: Any, conveyor: Any, backend: Any, label: int, s: np.ndarray, raw: np.ndarray) -> CurveLimits:

@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from .cell import carry_duration, carry_durations, moving_carry_durations
-from .hold_curves import HoldCurves
+from .hold_curves import HoldCurves, prepare_curves
 from .tracking import hold_end_states
 
 __all__ = ["build", "reachable_or_before", "DETECT_TOL"]
@@ -144,6 +144,12 @@ def _carries(models: list, parts: list) -> list:
             start += n
         return out
     if first.holds is not None:  # certified by each class's located hold limits
+        pairs = []  # the curves the certification will ask for: their node slacks in one batch
+        for m, (xs, Tk, Lk, _, _, _) in zip(models, parts):
+            inside = xs + m.holds.travel <= m.conveyor.s_max + 1e-12
+            pairs += [(m.holds, lab) for lab in np.unique(Lk[inside]).tolist()]
+        if len(models) > 1:
+            prepare_curves(pairs)
         ends = []
         for m, (xs, Tk, Lk, _, _, _) in zip(models, parts):
             hc = m.holds

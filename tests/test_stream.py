@@ -356,6 +356,11 @@ def test_models_built_together_equal_each_built_alone(kind):
         for name in fields:
             np.testing.assert_array_equal(getattr(m, name), getattr(alone, name), err_msg=name)
         assert m._f_min == alone._f_min and m._f_arg == alone._f_arg and m._s_arg == alone._s_arg
+        if m.holds is not None:  # the hold limits' curves, their node slacks filled in one batch
+            assert set(m.holds._curves) == set(alone.holds._curves)
+            for lab, cl in m.holds._curves.items():
+                if cl is not None:
+                    np.testing.assert_array_equal(cl.slack, alone.holds._curves[lab].slack)
     if kind == "ur5":
         from intercept.exceptions import InvalidInput
 
