@@ -108,11 +108,16 @@ class CurveLimits:
         self.slack = np.full(n, -np.inf)
         idx = np.nonzero(self.ok)[0]
         self._slack_rows = idx
-        if idx.size and not defer_slacks:  # deferred: fill_slacks() of many curves at once
-            self.slack[idx] = self._va_slacks(q[idx])
+        if not defer_slacks:  # deferred: fill_slacks() of many curves at once
+            self._fill_slacks()
         self._va_bad: list | None = None
         self._pos_bad: dict = {}
         self._allowed: dict = {}
+
+    def _fill_slacks(self, values: np.ndarray | None = None) -> None:
+        """The node slacks (``values``: computed for :attr:`_slack_rows` elsewhere)."""
+        if len(self._slack_rows):
+            self.slack[self._slack_rows] = self._va_slacks(self.q[self._slack_rows]) if values is None else values
 
     # ------------------------------------------------------------------ point evaluations
     def _va_slacks(self, Q: np.ndarray, exact_only: bool = False) -> np.ndarray | None:
@@ -377,17 +382,15 @@ def fill_slacks(curves: list) -> None:
             key = (id(c.robot), belt_twist(c.conveyor).tobytes())
             groups.setdefault(key, []).append(c)
         else:
-            c.slack[c._slack_rows] = c._va_slacks(c.q[c._slack_rows])
+            c._fill_slacks()
     for group in groups.values():
-        if len(group) == 1:
-            c = group[0]
-            c.slack[c._slack_rows] = c._va_slacks(c.q[c._slack_rows])
-            continue
-        out = group[0]._va_slacks(np.concatenate([c.q[c._slack_rows] for c in group]), exact_only=True)
+        out = None
+        if len(group) > 1:
+            out = group[0]._va_slacks(np.concatenate([c.q[c._slack_rows] for c in group]), exact_only=True)
         start = 0
         for c in group:
             m = len(c._slack_rows)
-            c.slack[c._slack_rows] = c._va_slacks(c.q[c._slack_rows]) if out is None else out[start:start + m]
+            c._fill_slacks(None if out is None else out[start:start + m])
             start += m
 
 

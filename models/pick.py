@@ -167,8 +167,7 @@ class PickModel:
         self.dropped.add((int(self.node[row]), int(self.labels[row]), int(self.dcodes[row])))
         keep = np.ones(len(self.s), dtype=bool)
         keep[row] = False
-        self._set_rows(self.s[keep], self.targets[keep], self.labels[keep], self.dcodes[keep], self.D[keep],
-                       self.C[keep], self.node[keep], self.q_hold[keep], self.qd_hold[keep])
+        self._keep_rows(keep)
 
     def drop_keys(self, keys) -> None:
         """:meth:`drop` the candidates of ``keys`` ((node, label, direction) triples, e.g. another
@@ -180,8 +179,11 @@ class PickModel:
         keep = np.array([k not in keys for k in zip(self.node.tolist(), self.labels.tolist(), self.dcodes.tolist())],
                         dtype=bool).reshape(-1)
         if not keep.all():
-            self._set_rows(self.s[keep], self.targets[keep], self.labels[keep], self.dcodes[keep], self.D[keep],
-                           self.C[keep], self.node[keep], self.q_hold[keep], self.qd_hold[keep])
+            self._keep_rows(keep)
+
+    def _keep_rows(self, keep: np.ndarray) -> None:
+        self._set_rows(self.s[keep], self.targets[keep], self.labels[keep], self.dcodes[keep], self.D[keep],
+                       self.C[keep], self.node[keep], self.q_hold[keep], self.qd_hold[keep])
 
     # ------------------------------------------------------------------ queries
     def __len__(self) -> int:
@@ -191,9 +193,6 @@ class PickModel:
         """The latest start time [s] from which an object with line offset ``c2`` [s] can still
         be caught (``-inf``: never)."""
         return c2 + self.g_max
-
-    def _count(self, tau: float) -> int:
-        return bisect.bisect_right(self._neg_g, -tau)
 
     def _before_detection(self, c2: float, t: float):
         return InvalidInput(f"a start at t = {t!r} s comes before the detection this pick model was built for "

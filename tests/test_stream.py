@@ -333,10 +333,13 @@ def test_a_model_built_for_its_detection_point_answers_as_the_whole_grids(kind):
 
 
 @pytest.mark.parametrize("kind", ["ur5", "irb120", "matched", "matched-ruckig"])
-def test_models_built_together_equal_each_built_alone(kind):
+def test_models_built_together_equal_each_built_alone(kind, monkeypatch):
     """PickModel.many (the classes' grid IK, approach times and carries in one call each, as
     simulate builds the coming detections' models) gives every class the rows it gets alone,
-    bitwise; classes from another start state go in their own group."""
+    bitwise; classes from another start state go in their own group. The stacked calls are the
+    ones taken: one closed-form IK call for every class's grid, velocity-matched one slack batch
+    for several curves."""
+    from intercept.models.hold_limits import CurveLimits
     from intercept.models.pick import PickModel
 
     sc = cell("matched") if kind.startswith("matched") else cell(kind)
@@ -348,7 +351,17 @@ def test_models_built_together_equal_each_built_alone(kind):
     starts = ["place", "initial"] * len(objs)
     scs = [cache.start_scenario(st, o) for st, o in zip(starts, objs)]
     s_from = [o.s_detect if i % 3 else None for i, o in enumerate(objs)]
+    solver = sc.robot.analytic_ik
+    ik_calls, slack_rows = [], []
+    real_ik, real_slacks = solver.solve_flat, CurveLimits._va_slacks
+    monkeypatch.setattr(solver, "solve_flat", lambda P: ik_calls.append(len(P)) or real_ik(P))
+    monkeypatch.setattr(CurveLimits, "_va_slacks", lambda self, Q, **k: slack_rows.append(len(Q)) or real_slacks(self, Q, **k))
     together = PickModel.many(scs, sc.place, sc.cell.release_time, s_from=s_from)
+    monkeypatch.undo()
+    assert ik_calls[0] == sum(len(m.nodes) for m in together)  # every class's grid poses in one call
+    if kind == "matched":
+        per_curve = max(len(cl._slack_rows) for m in together for cl in m.holds._curves.values() if cl is not None)
+        assert max(slack_rows) > per_curve  # the node slacks of several curves in one batch
     fields = ("nodes", "s", "targets", "labels", "dcodes", "D", "C", "node", "q_hold", "qd_hold", "g", "f")
     for m, s2, sf in zip(together, scs, s_from):
         alone = PickModel(s2, sc.place, sc.cell.release_time, s_from=sf)

@@ -82,19 +82,19 @@ class ModelCache:
         m = self._models.get((start, obj.offset, obj.yaw))
         return m is None or (m.s_from is not None and m.s_from > obj.s_detect)
 
-    def prefetch(self, start: str, objects) -> None:
+    def prefetch(self, start: str, objects) -> dict:
         """Build the models of the classes of ``objects`` not kept yet, together
         (:meth:`PickModel.many`: their common work in one call per step); each for the most
-        upstream detection among them."""
+        upstream detection among them. Returns them by class key (at most :attr:`size`)."""
         want: dict = {}
         for o in objects:
             if self._missing(start, o):
                 k = (start, o.offset, o.yaw)
                 if k not in want or o.s_detect < want[k].s_detect:
                     want[k] = o
-        keys = list(want)[:self.size]  # no more than the cache keeps
+        keys = list(want)[:max(1, self.size)]  # no more than the cache keeps
         if not keys:
-            return
+            return {}
         t0 = time.thread_time()
         objs = [want[k] for k in keys]
         release = self.scenario.cell.release_time if self.scenario.cell is not None else 0.0
@@ -104,6 +104,7 @@ class ModelCache:
         self.built += len(models)
         for k, m in reversed(list(zip(keys, models))):  # the first (the object now detected) the most recent
             self._keep(k, m)
+        return dict(zip(keys, models))
 
     def _keep(self, key, m: PickModel) -> None:
         """Keep ``m`` for its class ``key``, with the catches refused for the class's model it
@@ -121,18 +122,10 @@ class ModelCache:
         objects detected at or downstream of its detection point (a class's model built for a
         point further downstream is rebuilt for this one)."""
         key = (start, obj.offset, obj.yaw)
-        m = self._models.get(key)
-        if m is not None and (m.s_from is None or m.s_from <= obj.s_detect):
-            self._models.move_to_end(key)
-            return m
-        t0 = time.thread_time()
-        sc = self.start_scenario(start, obj)
-        release = self.scenario.cell.release_time if self.scenario.cell is not None else 0.0
-        m = PickModel(sc, self.scenario.place, release, self.step, s_from=obj.s_detect)
-        self.build_s += time.thread_time() - t0
-        self.built += 1
-        self._keep(key, m)
-        return m
+        if self._missing(start, obj):
+            return self.prefetch(start, [obj])[key]
+        self._models.move_to_end(key)
+        return self._models[key]
 
 
 class _Live:
